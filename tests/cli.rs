@@ -712,31 +712,32 @@ fn config_file(text: &str) -> (PathBuf, tempfile::TempDir) {
     (path, dir)
 }
 
+/// `estimate` with the configuration `toml` fails as bad input at
+/// `location` (`LINE: message start`) of the configuration file.
+fn bad_config(toml: &str, location: &str) {
+    let (c, _d) = config_file(toml);
+    let (o, _p, _d2) = estimate_text(&format!("{HEADER}\n0,0,0,0,0\n"), &["--config", s(&c)]);
+    bad_input(&o, &format!("{}:{location}", c.display()));
+}
+
 #[test]
 fn bad_input_toml_unknown_key() {
-    let (c, _d) = config_file("speed_kmh = 250.0\n[estimator]\nfliter = \"jekf\"\n");
-    let (o, _p, _d2) = estimate_text(&format!("{HEADER}\n0,0,0,0,0\n"), &["--config", s(&c)]);
-    bad_input(&o, &format!("{}:3: unknown field `fliter`", c.display()));
-    let (c, _d) = config_file("[vehicle]\nmass_kg = 3.0\n");
-    let (o, _p, _d2) = estimate_text(&format!("{HEADER}\n0,0,0,0,0\n"), &["--config", s(&c)]);
-    bad_input(&o, &format!("{}:2: field `vehicle.mass_kg`", c.display()));
+    bad_config(
+        "speed_kmh = 250.0\n[estimator]\nfliter = \"jekf\"\n",
+        "3: unknown field `fliter`",
+    );
+    bad_config("[vehicle]\nmass_kg = 3.0\n", "2: field `vehicle.mass_kg`");
 }
 
 #[test]
 fn bad_input_toml_wrong_type() {
-    let (c, _d) = config_file("speed_kmh = \"fast\"\n");
-    let (o, _p, _d2) = estimate_text(&format!("{HEADER}\n0,0,0,0,0\n"), &["--config", s(&c)]);
-    bad_input(&o, &format!("{}:1: invalid type", c.display()));
-    let (c, _d) = config_file("[estimator]\nadaptive_q = 1\n");
-    let (o, _p, _d2) = estimate_text(&format!("{HEADER}\n0,0,0,0,0\n"), &["--config", s(&c)]);
-    bad_input(&o, &format!("{}:2: invalid type", c.display()));
+    bad_config("speed_kmh = \"fast\"\n", "1: invalid type");
+    bad_config("[estimator]\nadaptive_q = 1\n", "2: invalid type");
 }
 
 #[test]
 fn bad_input_negative_speed() {
-    let (c, _d) = config_file("speed_kmh = -80.0\n");
-    let (o, _p, _d2) = estimate_text(&format!("{HEADER}\n0,0,0,0,0\n"), &["--config", s(&c)]);
-    bad_input(&o, &format!("{}:1: field `speed_kmh`", c.display()));
+    bad_config("speed_kmh = -80.0\n", "1: field `speed_kmh`");
     bad_input(
         &conicity(&["stability", "--speed", "-5"]),
         "argument `--speed`",
@@ -749,11 +750,9 @@ fn bad_input_inclination_zero() {
         &conicity(&["geometry", "--inclination", "0"]),
         "argument `--inclination`",
     );
-    let (c, _d) = config_file("[contact]\nwheel = \"s1002\"\ninclination = 0\n");
-    let (o, _p, _d2) = estimate_text(&format!("{HEADER}\n0,0,0,0,0\n"), &["--config", s(&c)]);
-    bad_input(
-        &o,
-        &format!("{}:3: field `contact.inclination`", c.display()),
+    bad_config(
+        "[contact]\nwheel = \"s1002\"\ninclination = 0\n",
+        "3: field `contact.inclination`",
     );
 }
 

@@ -404,71 +404,38 @@ trait Checkpointed {
     fn innovation(&self) -> Vec<f64>;
 }
 
-impl Checkpointed for Ekf<f64, ConstantVelocity> {
-    fn step_with(
-        &mut self,
-        u: &[f64],
-        dt: f64,
-        y: &[f64],
-        mask: Option<&[bool]>,
-    ) -> Result<StepReport<f64>> {
-        self.step_masked(u, dt, y, mask)
-    }
-    fn json(&self) -> String {
-        serde_json::to_string(&self.checkpoint()).unwrap()
-    }
-    fn restore_json(&mut self, text: &str) -> Result<()> {
-        let c: EkfCheckpoint<f64> = serde_json::from_str(text).unwrap();
-        self.restore(&c)
-    }
-    fn innovation(&self) -> Vec<f64> {
-        self.last_innovation().to_vec()
-    }
+/// The three filters differ here only in their checkpoint type and where
+/// the innovation lives.
+macro_rules! checkpointed {
+    ($filter:ty, $checkpoint:ty, |$f:ident| $innovation:expr) => {
+        impl Checkpointed for $filter {
+            fn step_with(
+                &mut self,
+                u: &[f64],
+                dt: f64,
+                y: &[f64],
+                mask: Option<&[bool]>,
+            ) -> Result<StepReport<f64>> {
+                self.step_masked(u, dt, y, mask)
+            }
+            fn json(&self) -> String {
+                serde_json::to_string(&self.checkpoint()).unwrap()
+            }
+            fn restore_json(&mut self, text: &str) -> Result<()> {
+                let c: $checkpoint = serde_json::from_str(text).unwrap();
+                self.restore(&c)
+            }
+            fn innovation(&self) -> Vec<f64> {
+                let $f = self;
+                $innovation.to_vec()
+            }
+        }
+    };
 }
 
-impl Checkpointed for DualEkf<f64, Msd> {
-    fn step_with(
-        &mut self,
-        u: &[f64],
-        dt: f64,
-        y: &[f64],
-        mask: Option<&[bool]>,
-    ) -> Result<StepReport<f64>> {
-        self.step_masked(u, dt, y, mask)
-    }
-    fn json(&self) -> String {
-        serde_json::to_string(&self.checkpoint()).unwrap()
-    }
-    fn restore_json(&mut self, text: &str) -> Result<()> {
-        let c: DualEkfCheckpoint<f64> = serde_json::from_str(text).unwrap();
-        self.restore(&c)
-    }
-    fn innovation(&self) -> Vec<f64> {
-        self.last_innovation().to_vec()
-    }
-}
-
-impl Checkpointed for JointEkf<f64, Msd> {
-    fn step_with(
-        &mut self,
-        u: &[f64],
-        dt: f64,
-        y: &[f64],
-        mask: Option<&[bool]>,
-    ) -> Result<StepReport<f64>> {
-        self.step_masked(u, dt, y, mask)
-    }
-    fn json(&self) -> String {
-        serde_json::to_string(&self.checkpoint()).unwrap()
-    }
-    fn restore_json(&mut self, text: &str) -> Result<()> {
-        let c: EkfCheckpoint<f64> = serde_json::from_str(text).unwrap();
-        self.restore(&c)
-    }
-    fn innovation(&self) -> Vec<f64> {
-        self.augmented().last_innovation().to_vec()
-    }
-}
+checkpointed!(Ekf<f64, ConstantVelocity>, EkfCheckpoint<f64>, |f| f.last_innovation());
+checkpointed!(DualEkf<f64, Msd>, DualEkfCheckpoint<f64>, |f| f.last_innovation());
+checkpointed!(JointEkf<f64, Msd>, EkfCheckpoint<f64>, |f| f.augmented().last_innovation());
 
 fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
