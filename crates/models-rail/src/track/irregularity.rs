@@ -139,6 +139,9 @@ fn default_components() -> usize {
 fn default_grid_spacing_m() -> f64 {
     0.05
 }
+fn default_scale() -> f64 {
+    1.0
+}
 fn default_fade_in_m() -> f64 {
     50.0
 }
@@ -148,6 +151,7 @@ fn default_fade_in_m() -> f64 {
 ///
 /// ```toml
 /// level = "low"            # "low" | "high"
+/// scale = 1.0              # factor on the amplitudes (spectrum × scale²), default 1
 /// min_wavelength_m = 3.0   # default 3
 /// max_wavelength_m = 150.0 # default 150
 /// components = 2048        # number of cosines, default 2048
@@ -159,6 +163,12 @@ fn default_fade_in_m() -> f64 {
 pub struct IrregularitySpec {
     /// Spectrum level.
     pub level: ErriLevel,
+    /// Factor on every amplitude (dimensionless): the spectrum of the
+    /// series is the level's `S(Ω)` times `scale²`, its RMS `scale` times
+    /// the level's. For track between or below the two ERRI levels (the
+    /// Np run of `conicity paper` uses 0.5 × low, docs/results.md).
+    #[serde(default = "default_scale")]
+    pub scale: f64,
     /// Shortest wavelength in the band (m).
     #[serde(default = "default_min_wavelength_m")]
     pub min_wavelength_m: f64,
@@ -185,6 +195,7 @@ impl IrregularitySpec {
     pub fn new(level: ErriLevel) -> Self {
         IrregularitySpec {
             level,
+            scale: default_scale(),
             min_wavelength_m: default_min_wavelength_m(),
             max_wavelength_m: default_max_wavelength_m(),
             components: default_components(),
@@ -208,6 +219,7 @@ impl IrregularitySpec {
                 ))
             }
         };
+        pos("scale", self.scale)?;
         pos("min_wavelength_m", self.min_wavelength_m)?;
         pos("max_wavelength_m", self.max_wavelength_m)?;
         pos("grid_spacing_m", self.grid_spacing_m)?;
@@ -293,7 +305,7 @@ impl Alignment {
             let jitter: f64 = rng.random();
             let ph: f64 = rng.random::<f64>() * 2.0 * PI;
             omega.push(lo + jitter * (hi - lo));
-            amp.push((2.0 * spectrum.band_variance_m2(lo, hi)).sqrt());
+            amp.push(spec.scale * (2.0 * spectrum.band_variance_m2(lo, hi)).sqrt());
             phase.push(ph);
         }
         Ok(Alignment {
@@ -546,6 +558,30 @@ mod tests {
         assert!(((a.variance_m2() - want) / want).abs() < 1e-12);
         assert_ne!(a.value_m(10.0), b.value_m(10.0));
         assert!(a.omega_rad_per_m.iter().all(|&w| (w1..=w2).contains(&w)));
+    }
+
+    #[test]
+    fn scale_multiplies_the_series_and_the_variance_by_its_square() {
+        let spec = IrregularitySpec::new(ErriLevel::Low);
+        let half = IrregularitySpec {
+            scale: 0.5,
+            ..spec.clone()
+        };
+        let a = Alignment::synthesise(&spec, 4).unwrap();
+        let b = Alignment::synthesise(&half, 4).unwrap();
+        let (w1, w2) = spec.band_rad_per_m();
+        let want = 0.25 * ErriSpectrum::new(ErriLevel::Low).band_variance_m2(w1, w2);
+        assert!(((b.variance_m2() - want) / want).abs() < 1e-12);
+        // Same seed, same frequencies and phases: the same series halved.
+        for x in [0.0, 17.3, 250.0] {
+            assert!((b.value_m(x) - 0.5 * a.value_m(x)).abs() < 1e-15);
+        }
+        let bad = IrregularitySpec {
+            scale: -1.0,
+            ..spec
+        };
+        let e = Alignment::synthesise(&bad, 0).unwrap_err();
+        assert!(matches!(e, RailError::InvalidParameter { ref field, .. } if field == "scale"));
     }
 
     #[test]
