@@ -68,7 +68,17 @@ struct FailureJson<'a> {
 }
 
 #[derive(Serialize)]
+struct ScenarioJson<'a> {
+    name: &'a str,
+    description: &'a str,
+}
+
+#[derive(Serialize)]
 struct SummaryJson<'a> {
+    /// The run whose Np is the headline (docs/results.md, "Np").
+    np_scenario: &'static str,
+    /// Every scenario of the plan, with what it is.
+    scenarios: Vec<ScenarioJson<'a>>,
     runs: &'a [RunSummary],
     failures: Vec<FailureJson<'a>>,
 }
@@ -204,6 +214,15 @@ pub fn write_all(
         written.push(write_series_csv(&path, rows)?);
     }
     let json = SummaryJson {
+        np_scenario: models_rail::estimator::paper::NP_SCENARIO,
+        scenarios: plan
+            .scenarios
+            .iter()
+            .map(|(name, s)| ScenarioJson {
+                name,
+                description: &s.description,
+            })
+            .collect(),
         runs: summaries,
         failures: failures
             .iter()

@@ -7,7 +7,7 @@ use std::process::{Command, Output};
 
 use models_rail::conicity::{ConicityCurve, Method, nonlinearity_parameter, tan_gamma_e};
 use models_rail::contact::{AssemblyParameters, ContactSweep, SweepOptions, TrackAssembly};
-use models_rail::estimator::paper::{NP_SCENARIO, PlanOptions, RunGroup, paper_plan};
+use models_rail::estimator::paper::{self, PlanOptions, RunGroup, is_added_scenario, paper_plan};
 use models_rail::estimator::{
     AlignmentRecord, ConicityEstimator, EstimatorConfig, EstimatorSetup, SimulatedRun,
     nominal_contact, run_on,
@@ -191,6 +191,15 @@ fn paper_quick_writes_every_file_and_the_summary_contract() {
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
 
+    // The added runs are named, with what they are.
+    assert_eq!(json["np_scenario"], paper::NP_SCENARIO);
+    let named = json["scenarios"].as_array().expect("scenarios array");
+    assert_eq!(named.len(), plan.scenarios.len());
+    for (n, (name, s)) in named.iter().zip(&plan.scenarios) {
+        assert_eq!(n["name"], name.as_str());
+        assert_eq!(n["description"], s.description.as_str());
+    }
+    assert!(named.iter().any(|n| n["name"] == paper::NP_SCENARIO));
     let runs = json["runs"].as_array().expect("runs array");
     assert_eq!(runs.len(), completed);
     let pair = |v: &Value| {
@@ -204,7 +213,7 @@ fn paper_quick_writes_every_file_and_the_summary_contract() {
     for r in runs {
         let scenario = r["scenario"].as_str().unwrap();
         assert!(
-            Scenario::PAPER_NAMES.contains(&scenario) || scenario == NP_SCENARIO,
+            Scenario::PAPER_NAMES.contains(&scenario) || is_added_scenario(scenario),
             "{scenario}"
         );
         let estimator = r["estimator"].as_str().unwrap();

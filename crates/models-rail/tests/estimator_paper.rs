@@ -110,13 +110,13 @@ fn curves_estimates_stay_on_the_track() {
     }
 }
 
-/// Not met yet (docs/results.md, "Np"): the leading wheelset's conicity
-/// estimate on profiled wheels depends more steeply on its estimated
-/// amplitude than the EN 15302 function on the true one, and the mean over
-/// seeds comes out near −0.05 instead of −0.031 per mm. Kept, with the
-/// issue's tolerance, to be run with `--ignored`.
+/// Np (EN 15302: slope of the conicity function between 2 and 4 mm) from
+/// the time-varying estimates: the least-squares slope of λ̂ against the
+/// estimated amplitude over the samples where that amplitude is in 2–4 mm,
+/// on the Np run (the curves with half the ERRI-low alignment, so that the
+/// amplitudes centre on that range; docs/results.md, "Np"), against the
+/// slope of the kinematic conicity function of the same profiles.
 #[test]
-#[ignore = "known gap: Np from the estimates is biased (docs/results.md)"]
 fn np_from_the_time_varying_estimates() {
     let plan = paper::paper_plan(paper::PlanOptions {
         seeds: 1,
@@ -135,4 +135,12 @@ fn np_from_the_time_varying_estimates() {
     let mean = estimates.iter().sum::<f64>() / estimates.len() as f64;
     println!("Np estimated {mean:.4} per mm (seeds {estimates:?}), true {np_true:.4}");
     assert!((mean - np_true).abs() < 0.005);
+    // The method itself, fed the truth simulator's time-varying conicity and
+    // amplitude, recovers the function's Np: the tolerance above is left to
+    // the estimator.
+    let from_truth: Vec<f64> = runs.iter().filter_map(|m| m.np_from_truth_per_mm).collect();
+    assert_eq!(from_truth.len(), runs.len());
+    let truth_mean = from_truth.iter().sum::<f64>() / from_truth.len() as f64;
+    println!("Np by the same regression on the truth: {truth_mean:.4} per mm");
+    assert!((truth_mean - np_true).abs() < 0.001);
 }

@@ -91,6 +91,16 @@ pub struct RunMetrics {
     /// conicity against the estimated amplitude over 2–4 mm (paper §5.2);
     /// `None` if the run does not visit that range.
     pub np_estimate_per_mm: Option<f64>,
+    /// The same regression on the truth simulator's time-varying conicity
+    /// against its true amplitude (per mm): what the method gives when
+    /// neither input has an estimation error, so the difference to
+    /// `np_true_per_mm` is the method's own bias (the sampled amplitudes
+    /// are not spread evenly over 2–4 mm, and the function is not straight).
+    pub np_from_truth_per_mm: Option<f64>,
+    /// Fraction of the samples whose true amplitude lies in the Np range
+    /// 2–4 mm, per wheelset (how much of the run the Np regression could
+    /// use; 0 on the paper's curve scenario).
+    pub np_range_fraction: [f64; 2],
     /// Np of the true conicity function (EN 15302, per mm); `None` for
     /// linear contact.
     pub np_true_per_mm: Option<f64>,
@@ -327,6 +337,7 @@ struct Accumulator {
     covered_steps: [usize; 2],
     diverging_steps: usize,
     np: [NpRegression; 2],
+    np_truth: [NpRegression; 2],
     failure: Option<RunFailure>,
 }
 
@@ -369,6 +380,14 @@ impl NpRegression {
         let den = self.n * self.sxx - self.sx * self.sx;
         (den > 0.0).then(|| (self.n * self.sxy - self.sx * self.sy) / den)
     }
+
+    /// The mean of the two wheelsets' slopes (or the one that exists).
+    fn mean_slope(wheelsets: &[NpRegression; 2]) -> Option<f64> {
+        match (wheelsets[0].slope(), wheelsets[1].slope()) {
+            (Some(a), Some(b)) => Some(0.5 * (a + b)),
+            (a, b) => a.or(b),
+        }
+    }
 }
 
 impl Accumulator {
@@ -389,6 +408,7 @@ impl Accumulator {
                 self.covered_steps[i] += 1;
             }
             self.np[i].push(r.amplitude_m[i], r.conicity[i]);
+            self.np_truth[i].push(r.amplitude_true_m[i], r.conicity_true[i]);
             self.max_steering[i] = self.max_steering[i].max(r.steering_reference_m[i].abs());
             let truth = self.b0_r0_m2 * r.curvature_true_per_m / r.conicity_true[i];
             if truth.is_finite() {
@@ -421,10 +441,8 @@ impl Accumulator {
             (!failed && error(i) <= CONVERGENCE_BAND * last.conicity_true[i].abs())
                 .then(|| self.last_outside_s[i].unwrap_or(self.first_time_s))
         };
-        let np_estimate = match (self.np[0].slope(), self.np[1].slope()) {
-            (Some(a), Some(b)) => Some(0.5 * (a + b)),
-            (a, b) => a.or(b),
-        };
+        let np_estimate = NpRegression::mean_slope(&self.np);
+        let np_from_truth = np_true.and(NpRegression::mean_slope(&self.np_truth));
         RunMetrics {
             final_estimate: last.conicity,
             final_std: last.conicity_std,
@@ -439,6 +457,8 @@ impl Accumulator {
             max_steering_reference_m: self.max_steering,
             max_steering_reference_true_m: self.max_steering_true,
             np_estimate_per_mm: np_estimate,
+            np_from_truth_per_mm: np_from_truth,
+            np_range_fraction: per(&|i| self.np_truth[i].n / n),
             np_true_per_mm: np_true,
             final_error_covered: [0, 1].map(|i| error(i) <= 2.0 * last.conicity_std[i]),
             final_normalised_error: per(&|i| {

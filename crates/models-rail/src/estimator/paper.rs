@@ -11,11 +11,19 @@
 //! | `comparison` | every filter in every track-geometry mode and discretisation, tuned | all six | all three | both |
 //! | `best` | the best estimator, tuned, on every scenario and the Np run | `jekf` | recorded | rk4 |
 //!
-//! The Np run `curves-s1002-1in40-erri` is `curves-s1002-1in40` with the
-//! ERRI-low alignment of the tangent scenarios: the deterministic curve
-//! keeps the wheelsets within 0.3 mm of the centre (docs/simulator.md), so
-//! the conicity function between 2 and 4 mm amplitude, which Np measures,
-//! is never visited there.
+//! Two runs are added to the paper's scenarios for Np (the slope of the
+//! conicity function between 2 and 4 mm amplitude), because the
+//! deterministic curve keeps the wheelsets within 0.6 mm of the centre
+//! (docs/simulator.md) and never visits that range:
+//!
+//! - [`NP_SCENARIO`] (`curves-s1002-1in40-erri-half`): `curves-s1002-1in40`
+//!   with the ERRI-low alignment at half its amplitude, chosen so that the
+//!   wheelset amplitudes centre on the Np range (medians about 2–2.8 mm);
+//! - [`ERRI_SCENARIO`] (`curves-s1002-1in40-erri`): the same with the full
+//!   ERRI-low alignment of the tangent scenarios, whose leading wheelset
+//!   reaches the flange (7–8 mm): reported as the hard case.
+//!
+//! docs/results.md ("Np") gives the reasons and both results.
 
 use serde::{Deserialize, Serialize};
 
@@ -28,8 +36,29 @@ use crate::Result;
 use crate::simulator::{ContactSpec, Scenario};
 use crate::track::{ErriLevel, IrregularitySpec, Segment};
 
-/// Name of the Np run (curves with ERRI-low alignment).
-pub const NP_SCENARIO: &str = "curves-s1002-1in40-erri";
+/// Name of the Np run: the curves with the ERRI-low lateral alignment at
+/// half its amplitude ([`NP_ALIGNMENT_SCALE`]).
+pub const NP_SCENARIO: &str = "curves-s1002-1in40-erri-half";
+
+/// Factor on the ERRI-low amplitudes in the Np run (the alignment's RMS
+/// over 3–150 m 1.43 mm instead of 2.86 mm).
+pub const NP_ALIGNMENT_SCALE: f64 = 0.5;
+
+/// Name of the curves with the full ERRI-low alignment (the hard case of
+/// the Np estimate: flange contact on the leading wheelset).
+pub const ERRI_SCENARIO: &str = "curves-s1002-1in40-erri";
+
+/// Whether `name` is one of the runs added to the paper's scenarios
+/// ([`NP_SCENARIO`], [`ERRI_SCENARIO`]).
+///
+/// ```
+/// use models_rail::estimator::paper::{NP_SCENARIO, is_added_scenario};
+/// assert!(is_added_scenario(NP_SCENARIO));
+/// assert!(!is_added_scenario("tangent-1in40"));
+/// ```
+pub fn is_added_scenario(name: &str) -> bool {
+    name == NP_SCENARIO || name == ERRI_SCENARIO
+}
 
 /// A group of runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -190,12 +219,27 @@ pub fn paper_plan(options: PlanOptions) -> Result<PaperPlan> {
         }
         scenarios.push((name.to_owned(), s));
     }
-    let mut np_run = Scenario::paper("curves-s1002-1in40")?;
-    np_run.name = NP_SCENARIO.to_owned();
-    np_run.description =
-        "curves-s1002-1in40 with ERRI-low lateral alignment (the Np run)".to_owned();
-    np_run.irregularity = Some(IrregularitySpec::new(ErriLevel::Low));
-    scenarios.push((NP_SCENARIO.to_owned(), np_run));
+    for (name, scale, what) in [
+        (
+            NP_SCENARIO,
+            NP_ALIGNMENT_SCALE,
+            "with the ERRI-low lateral alignment at half amplitude (the Np run)",
+        ),
+        (
+            ERRI_SCENARIO,
+            1.0,
+            "with the ERRI-low lateral alignment (flange contact on the leading wheelset)",
+        ),
+    ] {
+        let mut run = Scenario::paper("curves-s1002-1in40")?;
+        run.name = name.to_owned();
+        run.description = format!("curves-s1002-1in40 {what}");
+        run.irregularity = Some(IrregularitySpec {
+            scale,
+            ..IrregularitySpec::new(ErriLevel::Low)
+        });
+        scenarios.push((name.to_owned(), run));
+    }
 
     let mut configs = Vec::new();
     let mut add = |scenario: &str, s: &Scenario, config: EstimatorConfig, group| {
@@ -207,7 +251,7 @@ pub fn paper_plan(options: PlanOptions) -> Result<PaperPlan> {
     };
     let filters = FilterKind::ALL;
     for (name, s) in &scenarios {
-        let paper_scenario = name != NP_SCENARIO;
+        let paper_scenario = !is_added_scenario(name);
         if paper_scenario {
             let mut paper = EstimatorConfig::paper();
             paper.filter = FilterKind::Dekf;
@@ -336,6 +380,12 @@ pub struct RunSummary {
     /// Its spread over seeds.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub np_estimate_per_mm_std: Option<f64>,
+    /// The same regression on the truth's time-varying conicity and
+    /// amplitude (per mm, mean over seeds): the method's own bias.
+    pub np_from_truth_per_mm: Option<f64>,
+    /// Fraction of the samples with the true amplitude in 2–4 mm, per
+    /// wheelset (mean over seeds).
+    pub np_range_fraction: [f64; 2],
     /// Np of the true conicity function (per mm); null for linear contact.
     pub np_true_per_mm: Option<f64>,
     /// Fraction of seeds whose final error is within 2 σ of the filter.
@@ -392,6 +442,11 @@ impl RunSummary {
             let (m, s) = mean_std(&nps);
             (Some(m), s)
         };
+        let np_truth: Vec<f64> = metrics
+            .iter()
+            .filter_map(|m| m.np_from_truth_per_mm)
+            .collect();
+        let np_from_truth = (!np_truth.is_empty()).then(|| mean_std(&np_truth).0);
         let seeds = metrics.len();
         let many = seeds > 1;
         RunSummary {
@@ -424,6 +479,8 @@ impl RunSummary {
             max_steering_reference_true_m: get2(&|m| m.max_steering_reference_true_m).0,
             np_estimate_per_mm: np_estimate,
             np_estimate_per_mm_std: np_std,
+            np_from_truth_per_mm: np_from_truth,
+            np_range_fraction: get2(&|m| m.np_range_fraction).0,
             np_true_per_mm: metrics[0].np_true_per_mm,
             coverage: get2(&|m| m.final_error_covered.map(|b| f64::from(u8::from(b)))).0,
             diverging_fraction: get1(&|m| m.diverging_fraction).0,
