@@ -251,11 +251,13 @@ pub fn paper_plan(options: PlanOptions) -> Result<PaperPlan> {
     };
     let filters = FilterKind::ALL;
     for (name, s) in &scenarios {
-        let paper_scenario = !is_added_scenario(name);
-        if paper_scenario {
-            let mut paper = EstimatorConfig::paper();
-            paper.filter = FilterKind::Dekf;
-            add(name, s, paper, RunGroup::Paper);
+        // The paper-faithful estimator on every scenario (the issue asks
+        // for it whatever it gives); the paper's initialisation matrix on
+        // the paper's scenarios.
+        let mut paper = EstimatorConfig::paper();
+        paper.filter = FilterKind::Dekf;
+        add(name, s, paper, RunGroup::Paper);
+        if !is_added_scenario(name) {
             for f in filters {
                 for aq in [false, true] {
                     add(name, s, paper_initialised(f, aq), RunGroup::Main);
