@@ -9,7 +9,7 @@
 //! | `paper` | the paper-faithful estimator, on every scenario | `dekf` | unknown | euler |
 //! | `main` | the three filters with and without adaptive Q, initialised as in DESIGN.md §3 | all six | recorded | rk4 |
 //! | `comparison` | every filter in every track-geometry mode and discretisation, tuned | all six | all three | both |
-//! | `best` | the best estimator, tuned, on every scenario and the Np run | `jekf` | recorded | rk4 |
+//! | `best` | the best estimator, tuned, on every scenario, the two added runs included | `jekf` | recorded | rk4 |
 //!
 //! Two runs are added to the paper's scenarios for Np (the slope of the
 //! conicity function between 2 and 4 mm amplitude), because the
@@ -18,7 +18,8 @@
 //!
 //! - [`NP_SCENARIO`] (`curves-s1002-1in40-erri-half`): `curves-s1002-1in40`
 //!   with the ERRI-low alignment at half its amplitude, chosen so that the
-//!   wheelset amplitudes centre on the Np range (medians about 2–2.8 mm);
+//!   wheelset amplitudes centre on the Np range (about half of the samples
+//!   in 2–4 mm, `np_range_fraction`);
 //! - [`ERRI_SCENARIO`] (`curves-s1002-1in40-erri`): the same with the full
 //!   ERRI-low alignment of the tangent scenarios, whose leading wheelset
 //!   reaches the flange (7–8 mm): reported as the hard case.
