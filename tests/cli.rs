@@ -375,11 +375,9 @@ fn in_process(
     let mut est = ConicityEstimator::new(
         config,
         EstimatorSetup {
-            vehicle: run.scenario.vehicle,
-            speed_mps: run.scenario.speed_mps,
-            sample_period_s: 1.0 / run.scenario.simulation.sample_rate_hz,
             conicity_function: nominal.map(|(f, _)| f),
             alignment_record: record,
+            ..EstimatorSetup::for_scenario(&run.scenario)
         },
     )
     .unwrap();

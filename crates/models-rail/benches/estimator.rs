@@ -111,14 +111,8 @@ fn bench(c: &mut Criterion) {
                 ..Default::default()
             };
             let make = || {
-                let setup = EstimatorSetup {
-                    vehicle: scenario.vehicle,
-                    speed_mps: scenario.speed_mps,
-                    sample_period_s: 1e-3,
-                    conicity_function: None,
-                    alignment_record: None,
-                };
-                ConicityEstimator::new(&config, setup).expect("estimator")
+                ConicityEstimator::new(&config, EstimatorSetup::for_scenario(&scenario))
+                    .expect("estimator")
             };
             let id = format!("{}/{}", config.estimator_name(), discretisation.name());
             bench_stream(&mut group, &id, &data, make, |est, (y, a)| {

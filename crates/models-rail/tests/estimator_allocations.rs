@@ -55,13 +55,7 @@ fn main() {
                     track_geometry: TrackGeometry::Exact,
                     ..Default::default()
                 };
-                let setup = EstimatorSetup {
-                    vehicle: scenario.vehicle,
-                    speed_mps: scenario.speed_mps,
-                    sample_period_s: 1e-3,
-                    conicity_function: None,
-                    alignment_record: None,
-                };
+                let setup = EstimatorSetup::for_scenario(&scenario);
                 let mut est = ConicityEstimator::new(&config, setup).expect("estimator");
                 // The first steps outside the count (nothing is lazy, but be fair).
                 for (y, a) in &samples[..5] {

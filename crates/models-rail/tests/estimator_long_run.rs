@@ -82,11 +82,8 @@ fn ten_million_steps_keep_the_covariance_positive_definite_and_memory_flat() {
         let record =
             AlignmentRecord::new(&s, &a, config.record_smoothing_m, config.record_noise_m).unwrap();
         let setup = EstimatorSetup {
-            vehicle: scenario.vehicle,
-            speed_mps: scenario.speed_mps,
-            sample_period_s: 1e-3,
-            conicity_function: None,
             alignment_record: Some(record.clone()),
+            ..EstimatorSetup::for_scenario(&scenario)
         };
         let mut est = ConicityEstimator::new(&config, setup).unwrap();
         let l_w = scenario.vehicle.l_w_m;

@@ -31,14 +31,7 @@ fn estimator(scenario: &Scenario, window: usize) -> ConicityEstimator {
         nis_window: window,
         ..EstimatorConfig::default()
     };
-    let setup = EstimatorSetup {
-        vehicle: scenario.vehicle,
-        speed_mps: scenario.speed_mps,
-        sample_period_s: 1e-3,
-        conicity_function: None,
-        alignment_record: None,
-    };
-    ConicityEstimator::new(&config, setup).unwrap()
+    ConicityEstimator::new(&config, EstimatorSetup::for_scenario(scenario)).unwrap()
 }
 
 /// Equal to the bit (`Debug` writes floats in shortest round-trip form and

@@ -237,14 +237,12 @@ pub fn run_on(
         }
         _ => None,
     };
-    let sample_period_s = 1.0 / scenario.simulation.sample_rate_hz;
     let setup = EstimatorSetup {
-        vehicle: scenario.vehicle,
-        speed_mps: scenario.speed_mps,
-        sample_period_s,
         conicity_function: nominal.map(|(f, _)| f.clone()),
         alignment_record: record.clone(),
+        ..EstimatorSetup::for_scenario(scenario)
     };
+    let sample_period_s = setup.sample_period_s;
     let mut est = ConicityEstimator::new(config, setup)?;
     let window = (scenario.simulation.amplitude_window_m / (scenario.speed_mps * sample_period_s))
         .round()

@@ -15,6 +15,7 @@ use super::model::{AlignmentModel, ConicityModel, N_MEASUREMENTS, alignment_erro
 use super::parameter_process::RailParameterProcess;
 use super::track_input::AlignmentRecord;
 use crate::conicity::ConicityFunction;
+use crate::simulator::Scenario;
 use crate::vehicle::{State, VehicleParams};
 use crate::{RailError, Result};
 
@@ -32,6 +33,31 @@ pub struct EstimatorSetup {
     /// The alignment record, for `exact` or `recorded` track geometry (when
     /// the alignment is not passed with each step).
     pub alignment_record: Option<AlignmentRecord>,
+}
+
+impl EstimatorSetup {
+    /// The setup for a scenario: its vehicle, its speed and its sensor
+    /// sample period, no conicity function and no alignment record (set
+    /// them with struct-update syntax where wanted).
+    ///
+    /// ```
+    /// use models_rail::estimator::EstimatorSetup;
+    /// use models_rail::simulator::Scenario;
+    /// let scenario = Scenario::paper("tangent-1in40")?;
+    /// let setup = EstimatorSetup::for_scenario(&scenario);
+    /// assert_eq!(setup.sample_period_s, 1e-3);
+    /// assert!(setup.alignment_record.is_none());
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
+    pub fn for_scenario(scenario: &Scenario) -> Self {
+        EstimatorSetup {
+            vehicle: scenario.vehicle,
+            speed_mps: scenario.speed_mps,
+            sample_period_s: 1.0 / scenario.simulation.sample_rate_hz,
+            conicity_function: None,
+            alignment_record: None,
+        }
+    }
 }
 
 /// One step's results.
@@ -86,13 +112,7 @@ const OFFSET_TIME_S: f64 = 0.2;
 /// let mut scenario = Scenario::paper("tangent-1in40")?;
 /// scenario.duration_s = 0.2;
 /// let config = EstimatorConfig { track_geometry: TrackGeometry::Exact, ..Default::default() };
-/// let setup = EstimatorSetup {
-///     vehicle: scenario.vehicle,
-///     speed_mps: scenario.speed_mps,
-///     sample_period_s: 1e-3,
-///     conicity_function: None,
-///     alignment_record: None,
-/// };
+/// let setup = EstimatorSetup::for_scenario(&scenario);
 /// let mut est = ConicityEstimator::new(&config, setup)?;
 /// for sample in Simulator::new(&scenario)?.skip(1) {
 ///     let s = sample?;
