@@ -475,6 +475,29 @@ fn assert_failure_left_no_trace(
     }
 }
 
+/// After a step refused because of measurement component 1: the same step
+/// without that component succeeds in `failed` and `twin` alike (the
+/// failed step did not half-update the filter); then, with `sound` (a
+/// checkpoint with a valid covariance) restored into both, which replaces
+/// only what a checkpoint holds, they run on alike over `data`: nothing
+/// else of the failed step is left either.
+fn assert_masked_step_then_recovery<F: Checkpointed, C: serde::Serialize>(
+    failed: &mut F,
+    twin: &mut F,
+    (u, y): (&[f64; 1], &[f64; 2]),
+    sound: &C,
+    data: &[([f64; 1], [f64; 2])],
+) {
+    let mask = Some(&[true, false][..]);
+    let ok = failed.step_with(u, 1e-3, y, mask).unwrap();
+    let ok_twin = twin.step_with(u, 1e-3, y, mask).unwrap();
+    assert!(same_report(&ok, &ok_twin));
+    let sound = serde_json::to_string(sound).unwrap();
+    failed.restore_json(&sound).unwrap();
+    twin.restore_json(&sound).unwrap();
+    assert_failure_left_no_trace(failed, twin, data, 1);
+}
+
 /// Every argument of a step that can be wrong, with the error each gives;
 /// after each, the filter's checkpoint is the same text as before.
 fn check_step_arguments(f: &mut dyn Checkpointed, u_len: usize, m: usize) {
@@ -729,22 +752,11 @@ fn an_indefinite_innovation_covariance_in_the_dual_filter_names_step_and_compone
         "innovation covariance is not positive definite at step 31 (pivot at component 1)"
     );
     assert_eq!(dual.json(), twin.json());
-    // Leave the bad component out: the step succeeds in both alike (the
-    // filter was not half-updated). Then, with a sound covariance restored
-    // into both (which replaces only what a checkpoint holds), they run on
-    // alike: nothing else of the failed step is left either.
-    let ok = dual
-        .step_masked(&u, 1e-3, &y, Some(&[true, false]))
-        .unwrap();
-    let ok_twin = twin
-        .step_masked(&u, 1e-3, &y, Some(&[true, false]))
-        .unwrap();
-    assert!(same_report(&ok, &ok_twin));
+    // Without the bad component the step succeeds; a sound covariance
+    // restored, both run on alike.
     let mut good = c.clone();
     good.p_x.data[0] = 1e-4;
-    dual.restore(&good).unwrap();
-    twin.restore(&good).unwrap();
-    assert_failure_left_no_trace(&mut dual, &mut twin, &data[31..], 1);
+    assert_masked_step_then_recovery(&mut dual, &mut twin, (&u, &y), &good, &data[31..]);
 
     // The parameter filter: a negative stiffness variance makes
     // S_θ = H_θ P_θ H_θᵀ + R_θ indefinite while the state filter's S is
@@ -814,18 +826,9 @@ fn an_indefinite_innovation_covariance_in_the_joint_filter_names_step_and_compon
         }
     );
     assert_eq!(joint.json(), twin.json());
-    let ok = joint
-        .step_masked(&u, 1e-3, &y, Some(&[true, false]))
-        .unwrap();
-    let ok_twin = twin
-        .step_masked(&u, 1e-3, &y, Some(&[true, false]))
-        .unwrap();
-    assert!(same_report(&ok, &ok_twin));
     let mut good = c.clone();
     good.p.data[0] = 1e-4;
-    joint.restore(&good).unwrap();
-    twin.restore(&good).unwrap();
-    assert_failure_left_no_trace(&mut joint, &mut twin, &data[31..], 1);
+    assert_masked_step_then_recovery(&mut joint, &mut twin, (&u, &y), &good, &data[31..]);
 }
 
 #[test]
