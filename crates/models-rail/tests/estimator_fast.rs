@@ -346,18 +346,7 @@ fn whole_runs_agree_from_a_well_conditioned_start() {
         let mut general =
             DualEkf::with_parameter_process(discrete(), RailParameterProcess::Constant, config)
                 .unwrap();
-        for (k, (y, u)) in run.iter().enumerate() {
-            fast.step(u, 1e-3, y).unwrap();
-            general.step(u, 1e-3, y).unwrap();
-            let tag = format!("whole run, dual {mode:?}, step {k}");
-            assert_close(&format!("{tag} x"), fast.state(), general.state());
-            assert_close(&format!("{tag} θ"), fast.params(), general.params());
-            assert_close(
-                &format!("{tag} P_x"),
-                &flat(fast.state_covariance()),
-                &flat(general.state_covariance()),
-            );
-        }
+        assert_same_run(fast.as_mut(), &mut general, &run, &format!("dual {mode:?}"));
     }
     let mut config = joint_config(n);
     config.p_x0 = diag(&vec![1e-4; n]);
@@ -366,12 +355,28 @@ fn whole_runs_agree_from_a_well_conditioned_start() {
     let mut general =
         JointEkf::with_parameter_process(discrete(), RailParameterProcess::Constant, config)
             .unwrap();
+    assert_same_run(fast.as_mut(), &mut general, &run, "joint");
+}
+
+/// Steps both filters through `run` and checks x, θ and P_x agree (to
+/// `assert_close`'s tolerance) after every step.
+fn assert_same_run(
+    fast: &mut dyn ParameterEstimator<f64>,
+    general: &mut dyn ParameterEstimator<f64>,
+    run: &[([f64; 4], [f64; 2])],
+    what: &str,
+) {
     for (k, (y, u)) in run.iter().enumerate() {
         fast.step(u, 1e-3, y).unwrap();
         general.step(u, 1e-3, y).unwrap();
-        let tag = format!("whole run, joint, step {k}");
+        let tag = format!("whole run, {what}, step {k}");
         assert_close(&format!("{tag} x"), fast.state(), general.state());
         assert_close(&format!("{tag} θ"), fast.params(), general.params());
+        assert_close(
+            &format!("{tag} P_x"),
+            &flat(fast.state_covariance()),
+            &flat(general.state_covariance()),
+        );
     }
 }
 
