@@ -68,15 +68,9 @@ pub(crate) fn first_bad_row<T: Scalar, const R: usize, const C: usize>(
 ) -> Option<usize> {
     // Fast test first: one pass with a boolean AND (no floating-point
     // dependency chain, so it vectorises) decides the common case.
-    let mut ok = true;
-    for col in a {
-        for &v in col {
-            ok &= v.is_finite();
-        }
-    }
-    if ok {
-        return None;
-    }
+    // (Over the flattened array: as a loop over columns and rows LLVM
+    // vectorises it across columns with gathers.)
+    first_bad(a.as_flattened())?;
     (0..R).find(|&i| (0..C).any(|j| !a[j][i].is_finite()))
 }
 

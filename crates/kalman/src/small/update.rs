@@ -11,9 +11,18 @@
 //! ```
 //!
 //! — the same product, distributed over the rank-m factor `K H`, so it
-//! costs O(n² m) instead of O(n³). It is still the Joseph form of the
-//! computed gain (no use is made of `K` being optimal), so a gain error
-//! enters `P⁺` only to second order, as in the dense evaluation.
+//! costs O(n² m) instead of O(n³). With `S = H U + R` (symmetric), the
+//! factor is `T Hᵀ − K R = U − K (H U)ᵀ − K R = U − K S`, an n × m product
+//! instead of an n × n × m one:
+//!
+//! ```text
+//! P⁺ = P⁻ − K Uᵀ − (U − K S) Kᵀ
+//! ```
+//!
+//! This holds for any `K`: it is still the Joseph form of the computed
+//! gain (no use is made of `K` being optimal, and frozen parameters zero
+//! rows of `K`), so a gain error enters `P⁺` only to second order, as in
+//! the dense evaluation.
 
 use super::dispatch::Madd;
 use super::kernels::{Cols, Init, axpy_columns, symmetrize};
@@ -93,7 +102,36 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
         x_post: &mut [T; N],
         p_post: &mut Cols<T, N, N>,
     ) -> Result<UpdateStats<T>> {
-        let ma = self.used;
+        // The same body twice: with every component used (the common
+        // case) the count is a compile-time constant and the short loops
+        // over components unroll; otherwise it is the run-time count.
+        if self.used == MM {
+            self.update_with::<K>(
+                MM, what, step, x_prior, p_prior, h, r, form, frozen, x_post, p_post,
+            )
+        } else {
+            self.update_with::<K>(
+                self.used, what, step, x_prior, p_prior, h, r, form, frozen, x_post, p_post,
+            )
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn update_with<K: Madd>(
+        &mut self,
+        ma: usize,
+        what: &'static str,
+        step: u64,
+        x_prior: &[T; N],
+        p_prior: &Cols<T, N, N>,
+        h: &Cols<T, MM, N>,
+        r: &Cols<T, MM, MM>,
+        form: CovarianceUpdate,
+        frozen: Option<&[bool; N]>,
+        x_post: &mut [T; N],
+        p_post: &mut Cols<T, N, N>,
+    ) -> Result<UpdateStats<T>> {
         *x_post = *x_prior;
         if ma == 0 {
             *p_post = *p_prior;
@@ -180,7 +218,13 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
             }
         }
         // Kᵀ = S⁻¹ Uᵀ by forward and back substitution, row by row of Kᵀ
-        // (each an N-vector, so the work vectorises over the states).
+        // (each an N-vector, so the work vectorises over the states). The
+        // pivots are inverted once: a vector division costs as much as a
+        // dozen multiplications, and there are 2 m of them per update.
+        let mut inv_diag = [T::zero(); MM];
+        for a in 0..ma {
+            inv_diag[a] = T::one() / self.l[a][a];
+        }
         for a in 0..ma {
             let mut z = self.u[a];
             for b in 0..a {
@@ -189,9 +233,9 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
                     *x = K::madd(kv, c, *x);
                 }
             }
-            let diag = self.l[a][a];
+            let r = inv_diag[a];
             for x in z.iter_mut() {
-                *x /= diag;
+                *x *= r;
             }
             self.k[a] = z;
         }
@@ -203,9 +247,9 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
                     *x = K::madd(kv, c, *x);
                 }
             }
-            let diag = self.l[a][a];
+            let r = inv_diag[a];
             for x in z.iter_mut() {
-                *x /= diag;
+                *x *= r;
             }
             self.k[a] = z;
         }
@@ -235,21 +279,31 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
             z[i] = acc / self.l[i][i];
         }
         let nis = z[..ma].iter().fold(T::zero(), |acc, &zi| acc + zi * zi);
-        let log_det_s = (0..ma).fold(T::zero(), |acc, i| acc + self.l[i][i].ln()) * T::lit(2.0);
+        // ln det S = 2 ln Π L_ii: one logarithm instead of m, unless the
+        // product leaves the normal range (then the sum of logarithms).
+        let prod = (0..ma).fold(T::one(), |acc, i| acc * self.l[i][i]);
+        let log_det_s = if prod.is_normal() {
+            prod.ln() * T::lit(2.0)
+        } else {
+            (0..ma).fold(T::zero(), |acc, i| acc + self.l[i][i].ln()) * T::lit(2.0)
+        };
 
-        // T = P⁻ − K Uᵀ: the standard form (paper Eq. 25) and the first
-        // half of the Joseph form (module docs).
+        // P⁺ = P⁻ − K Uᵀ: the standard form (paper Eq. 25), and the
+        // first part of the Joseph form.
         axpy_columns::<K, T, N>(p_post, Init::From(p_prior), -one, &self.k, ma, N, |a, j| {
             self.u[a][j]
         });
         if form == CovarianceUpdate::Joseph {
-            // W = T Hᵀ − K R, then P⁺ = T − W Kᵀ.
-            axpy_columns::<K, T, N>(&mut self.w, Init::Zero, one, p_post, N, ma, |j, a| {
-                self.ha[j][a]
-            });
-            axpy_columns::<K, T, N>(&mut self.w, Init::InPlace, -one, &self.k, ma, ma, |b, a| {
-                self.ra[a][b]
-            });
+            // W = T Hᵀ − K R = U − K S (module docs), then P⁺ −= W Kᵀ.
+            axpy_columns::<K, T, N>(
+                &mut self.w,
+                Init::From(&self.u),
+                -one,
+                &self.k,
+                ma,
+                ma,
+                |b, a| self.s[a][b],
+            );
             axpy_columns::<K, T, N>(p_post, Init::InPlace, -one, &self.w, ma, N, |a, j| {
                 self.k[a][j]
             });
