@@ -20,6 +20,12 @@
 //! writes its non-zero entries). Dimensions are fixed when the model is
 //! built and reported by [`Process::dims`] and [`Measurement::measurement_dim`].
 //!
+//! One provided method exists only for speed:
+//! [`ProcessParamJacobian::predict_with_jacobians`] gives the prediction and
+//! both process Jacobians in one call (by default the three methods in
+//! turn); the fixed-size dual EKF calls it, and a model whose three share
+//! work (integration stages) overrides it.
+//!
 //! Models without analytic Jacobians get central finite differences by
 //! wrapping them in [`NumericJacobians`](crate::NumericJacobians).
 
@@ -89,6 +95,67 @@ pub trait ProcessParamJacobian<T: Scalar>: Process<T> {
     /// Writes `∂f/∂θ` at `(x, θ, u, Δt)` into `f_theta` (n × p, zeroed on entry).
     fn df_dtheta(&self, x: &[T], theta: &[T], u: &[T], dt: T, f_theta: MatMut<'_, T>)
     -> Result<()>;
+
+    /// The prediction and both process Jacobians at one point, in one
+    /// call: `x_next = f(x, θ, u, Δt)`, `f_x = ∂f/∂x`, `f_theta = ∂f/∂θ`
+    /// (both zeroed on entry).
+    ///
+    /// The fixed-size dual EKF ([`SmallDualEkf`](crate::small::SmallDualEkf))
+    /// calls this instead of the three methods. The default calls
+    /// [`predict`](Process::predict), [`df_dx`](ProcessJacobian::df_dx) and
+    /// [`df_dtheta`](Self::df_dtheta) in that order; override it when the
+    /// three share work (a discretised model evaluates its integration
+    /// stages once for all three). An override must give the values of the
+    /// three methods (to rounding) and fail as they would.
+    ///
+    /// ```
+    /// use kalman::{Dims, Process, ProcessJacobian, ProcessParamJacobian, Result};
+    /// use kalman::faer::{Mat, MatMut};
+    /// /// x' = θ x: all three share the product.
+    /// struct Decay;
+    /// impl Process<f64> for Decay {
+    ///     fn dims(&self) -> Dims { Dims { states: 1, params: 1, inputs: 0 } }
+    ///     fn predict(&self, x: &[f64], th: &[f64], _: &[f64], _: f64, o: &mut [f64]) -> Result<()> {
+    ///         o[0] = th[0] * x[0];
+    ///         Ok(())
+    ///     }
+    /// }
+    /// impl ProcessJacobian<f64> for Decay {
+    ///     fn df_dx(&self, _: &[f64], th: &[f64], _: &[f64], _: f64, mut f: MatMut<'_, f64>) -> Result<()> {
+    ///         f[(0, 0)] = th[0];
+    ///         Ok(())
+    ///     }
+    /// }
+    /// impl ProcessParamJacobian<f64> for Decay {
+    ///     fn df_dtheta(&self, x: &[f64], _: &[f64], _: &[f64], _: f64, mut g: MatMut<'_, f64>) -> Result<()> {
+    ///         g[(0, 0)] = x[0];
+    ///         Ok(())
+    ///     }
+    /// }
+    /// let (mut x1, mut f, mut g) = ([0.0], Mat::<f64>::zeros(1, 1), Mat::<f64>::zeros(1, 1));
+    /// Decay.predict_with_jacobians(&[2.0], &[0.5], &[], 1.0, &mut x1, f.as_mut(), g.as_mut())?;
+    /// assert_eq!((x1[0], f[(0, 0)], g[(0, 0)]), (1.0, 0.5, 2.0));
+    /// # Ok::<(), kalman::KalmanError>(())
+    /// ```
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn predict_with_jacobians(
+        &self,
+        x: &[T],
+        theta: &[T],
+        u: &[T],
+        dt: T,
+        x_next: &mut [T],
+        f_x: MatMut<'_, T>,
+        f_theta: MatMut<'_, T>,
+    ) -> Result<()>
+    where
+        Self: ProcessJacobian<T> + Sized,
+    {
+        self.predict(x, theta, u, dt, x_next)?;
+        self.df_dx(x, theta, u, dt, f_x)?;
+        self.df_dtheta(x, theta, u, dt, f_theta)
+    }
 }
 
 /// The measurement model `y_k = h(x_k, θ)`.

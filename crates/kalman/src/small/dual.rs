@@ -4,7 +4,7 @@ use faer::MatRef;
 
 use super::common::{self, check_size};
 use super::dispatch::{Fused256, Fused512, Madd, Plain, SimdLevel};
-use super::ekf::{innovation, predict_state};
+use super::ekf::{check_prediction, innovation};
 use super::kernels::{self, Cols, Init, view, zeros};
 use super::update::SmallUpdate;
 use crate::adaptive::NoiseAdaptation;
@@ -358,34 +358,33 @@ where
             b.clamp(&mut ws.theta_prior);
         }
 
-        // State prediction (Eqs. 21–22, 29), at the previous parameters.
-        predict_state::<K, T, M, N>(
-            &self.model,
-            &self.x,
-            &self.p_x,
-            &self.theta,
-            u,
-            dt,
-            &self.q_x,
-            &mut ws.f,
-            &mut ws.fp,
-            &mut ws.x_prior,
-            &mut ws.p_x_prior,
-        )?;
+        // State prediction (Eqs. 21–22, 29), at the previous parameters:
+        // the map and both Jacobians in one model call (it may share work).
+        kernels::fill_zero(&mut ws.f);
         kernels::fill_zero(&mut ws.f_theta);
-        self.model.df_dtheta(
+        self.model.predict_with_jacobians(
             &self.x,
             &self.theta,
             u,
             dt,
+            &mut ws.x_prior,
+            kernels::view_mut(&mut ws.f),
             kernels::view_mut(&mut ws.f_theta),
         )?;
+        check_prediction(&ws.x_prior, &ws.f)?;
         if let Some(index) = kernels::first_bad_row(&ws.f_theta) {
             return Err(KalmanError::NonFinite {
                 what: "process Jacobian df/dtheta",
                 index,
             });
         }
+        kernels::predict_covariance::<K, T, N>(
+            &ws.f,
+            &self.p_x,
+            &self.q_x,
+            &mut ws.fp,
+            &mut ws.p_x_prior,
+        );
         // ∂x⁻/∂θ: ∂f/∂θ (static) or W⁻ = F W + ∂f/∂θ (recurrent).
         if recurrent {
             let w = &self.w;

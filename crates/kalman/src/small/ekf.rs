@@ -590,21 +590,32 @@ pub(crate) fn predict_state<K: Madd, T: Scalar, M: ProcessJacobian<T> + ?Sized, 
     p_out: &mut Cols<T, N, N>,
 ) -> Result<()> {
     model.predict(x, theta, u, dt, x_out)?;
+    kernels::fill_zero(f);
+    model.df_dx(x, theta, u, dt, kernels::view_mut(f))?;
+    check_prediction(x_out, f)?;
+    kernels::predict_covariance::<K, T, N>(f, p, q, fp, p_out);
+    Ok(())
+}
+
+/// Errors if the predicted state or `F` is not finite (the state first,
+/// as the model computes it first).
+#[inline(always)]
+pub(crate) fn check_prediction<T: Scalar, const N: usize>(
+    x_out: &[T; N],
+    f: &Cols<T, N, N>,
+) -> Result<()> {
     if let Some(index) = kernels::first_bad(x_out) {
         return Err(KalmanError::NonFinite {
             what: "process model output f(x)",
             index,
         });
     }
-    kernels::fill_zero(f);
-    model.df_dx(x, theta, u, dt, kernels::view_mut(f))?;
     if let Some(index) = kernels::first_bad_row(f) {
         return Err(KalmanError::NonFinite {
             what: "process Jacobian df/dx",
             index,
         });
     }
-    kernels::predict_covariance::<K, T, N>(f, p, q, fp, p_out);
     Ok(())
 }
 
