@@ -101,6 +101,38 @@ fn compare_models<const N: usize>(alignment: AlignmentModel) {
                 &flat(ga.as_ref()),
                 &flat(gb.as_ref()),
             );
+            // The fused call the fixed-size dual EKF makes: the generic
+            // wrapper's three calls to 1e-12, the fast model's own three
+            // calls exactly (the same stages, shared).
+            let (mut xc, mut fc, mut gc) = (vec![0.0; N], Mat::zeros(N, N), Mat::zeros(N, 2));
+            fast.predict_with_jacobians(&x, &th, &u, dt, &mut xc, fc.as_mut(), gc.as_mut())
+                .unwrap();
+            let (mut xd, mut fd, mut gd) = (vec![0.0; N], Mat::zeros(N, N), Mat::zeros(N, 2));
+            generic
+                .predict_with_jacobians(&x, &th, &u, dt, &mut xd, fd.as_mut(), gd.as_mut())
+                .unwrap();
+            assert_close(&format!("{tag} fused f(x)"), &xc, &xd);
+            assert_close(
+                &format!("{tag} fused df/dx"),
+                &flat(fc.as_ref()),
+                &flat(fd.as_ref()),
+            );
+            assert_close(
+                &format!("{tag} fused df/dθ"),
+                &flat(gc.as_ref()),
+                &flat(gd.as_ref()),
+            );
+            assert_eq!(xc, a, "{tag} fused f(x) is predict");
+            assert_eq!(
+                flat(fc.as_ref()),
+                flat(fa.as_ref()),
+                "{tag} fused df/dx is df_dx"
+            );
+            assert_eq!(
+                flat(gc.as_ref()),
+                flat(ga.as_ref()),
+                "{tag} fused df/dθ is df_dtheta"
+            );
             let (mut ya, mut yb) = ([0.0; 4], [0.0; 4]);
             fast.measure(&x, &th, &mut ya).unwrap();
             generic.measure(&x, &th, &mut yb).unwrap();

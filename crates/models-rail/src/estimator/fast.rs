@@ -102,6 +102,12 @@ pub struct FastConicityModel<const N: usize> {
     g_counts: [[u8; 3]; 2],
     /// The λ entries: (row, column, parameter, coefficient per unit λ).
     lambda_entries: [(usize, usize, usize, f64); 4],
+    /// The non-zeros of A(0) in the order of [`Self::rows`] (zero at the
+    /// λ entries that A(0) lacks), and where each λ entry sits among them.
+    vals0: [f64; MAX_NONZEROS],
+    lambda_slots: [usize; 4],
+    /// Each λ entry as a column: its coefficient at its row, zero elsewhere.
+    lambda_cols: [[f64; N]; 4],
     lambda_count: usize,
     /// `2 f11 b0 / (r0 I_w)`.
     gain: f64,
@@ -209,6 +215,24 @@ impl<const N: usize> FastConicityModel<N> {
                 format!("A has more than {MAX_NONZEROS} non-zeros"),
             ));
         }
+        let mut vals0 = [0.0; MAX_NONZEROS];
+        let mut lambda_slots = [0; 4];
+        let mut t = 0;
+        for j in 0..N {
+            for &i in &rows[j][..counts[j] as usize] {
+                vals0[t] = a0[j][i as usize];
+                for (e, &(r, c, _, _)) in lambda_entries[..lambda_count].iter().enumerate() {
+                    if r == i as usize && c == j {
+                        lambda_slots[e] = t;
+                    }
+                }
+                t += 1;
+            }
+        }
+        let mut lambda_cols = [[0.0; N]; 4];
+        for (col, &(i, _, _, d)) in lambda_cols.iter_mut().zip(&lambda_entries[..lambda_count]) {
+            col[i] = d;
+        }
         let hm = model.measurement_matrix();
         let mut h = [[0.0; N_MEASUREMENTS]; N];
         for (j, col) in h.iter_mut().enumerate() {
@@ -237,6 +261,9 @@ impl<const N: usize> FastConicityModel<N> {
             g_cols,
             g_counts,
             lambda_entries,
+            vals0,
+            lambda_slots,
+            lambda_cols,
             lambda_count,
             gain,
             h,
@@ -248,14 +275,134 @@ impl<const N: usize> FastConicityModel<N> {
         self.how
     }
 
-    /// A(λ), column-major.
+    /// The non-zeros of A(λ) in the order of [`Self::rows`].
     #[inline(always)]
-    fn a_of(&self, theta: &[f64]) -> [[f64; N]; N] {
-        let mut a = self.a0;
-        for &(i, j, p, d) in &self.lambda_entries[..self.lambda_count] {
-            a[j][i] += d * theta[p];
+    fn vals_of(&self, theta: &[f64]) -> [f64; MAX_NONZEROS] {
+        let mut vals = self.vals0;
+        for (e, &(_, _, p, d)) in self.lambda_entries[..self.lambda_count].iter().enumerate() {
+            vals[self.lambda_slots[e]] += d * theta[p];
         }
-        a
+        vals
+    }
+
+    /// `I + c A(λ)`, column-major.
+    #[inline(always)]
+    fn eye_plus(&self, theta: &[f64], c: f64) -> [[f64; N]; N] {
+        // Over the flattened arrays: written as a loop over (j, i), LLVM's
+        // AVX-512 code generator vectorises across columns with gathers
+        // and scatters, several times slower.
+        let mut m = [[0.0; N]; N];
+        let src = self.a0.as_flattened().iter().zip(self.eye.as_flattened());
+        for (o, (&a, &e)) in m.as_flattened_mut().iter_mut().zip(src) {
+            *o = c * a + e;
+        }
+        // The λ entries as whole-column vector additions: a scalar store
+        // into a column just written as vectors stalls the next vector load
+        // of that column (no store forwarding).
+        for (e, &(_, j, p, _)) in self.lambda_entries[..self.lambda_count].iter().enumerate() {
+            let s = c * theta[p];
+            for (mv, &l) in m[j].iter_mut().zip(&self.lambda_cols[e]) {
+                *mv += s * l;
+            }
+        }
+        m
+    }
+
+    /// `A(λ) v` over the listed columns of A only (the others meet zeros
+    /// of v).
+    #[inline(always)]
+    fn a_times_cols(&self, theta: &[f64], v: &[f64; N], cols: &[u8]) -> [f64; N] {
+        let mut acc = mat_vec_cols(&self.a0, v, cols);
+        for &(i, j, p, d) in &self.lambda_entries[..self.lambda_count] {
+            acc[i] += d * theta[p] * v[j];
+        }
+        acc
+    }
+
+    /// `F = ∂x'/∂x` (module docs), column-major.
+    #[inline(always)]
+    fn state_jacobian(&self, theta: &[f64], h: f64) -> [[f64; N]; N] {
+        match self.how {
+            Discretisation::Euler => self.eye_plus(theta, h),
+            Discretisation::Rk4 => {
+                // Horner from the right (module docs).
+                let mut m = self.eye_plus(theta, 0.25 * h);
+                let mut out = [[0.0; N]; N];
+                let vals = self.vals_of(theta);
+                self.horner_step(&vals, &m, h / 3.0, &mut out);
+                self.horner_step(&vals, &out, 0.5 * h, &mut m);
+                self.horner_step(&vals, &m, h, &mut out);
+                out
+            }
+        }
+    }
+
+    /// `∂x'/∂θ` from the first three RK4 stages `k` at (x, θ) (Euler
+    /// ignores them).
+    #[inline(always)]
+    fn param_jacobian(
+        &self,
+        x: &[f64; N],
+        theta: &[f64],
+        u: &[f64],
+        h: f64,
+        k: &[[f64; N]; 3],
+    ) -> [[f64; N]; 2] {
+        let mut out = [[0.0; N]; 2];
+        match self.how {
+            Discretisation::Euler => {
+                for (i, col) in out.iter_mut().enumerate() {
+                    col[DPSIW[i]] = h * self.param_column(x, u, i);
+                }
+            }
+            Discretisation::Rk4 => {
+                // The wrapper's recursion: G_s = c_s h A G_{s−1} + ∂f_c/∂θ(x_s),
+                // ∂x'/∂θ = h/6 (G_1 + 2 G_2 + 2 G_3 + G_4).
+                let c = [0.5 * h, 0.5 * h, h];
+                let w = [1.0, 2.0, 2.0, 1.0];
+                let mut xs = *x;
+                let mut gp = [[0.0; N]; 2];
+                let mut sum = [[0.0; N]; 2];
+                for s in 0..4 {
+                    if s > 0 {
+                        for i in 0..N {
+                            xs[i] = x[i] + c[s - 1] * k[s - 1][i];
+                        }
+                    }
+                    let mut gc = [[0.0; N]; 2];
+                    for p in 0..2 {
+                        if s > 0 {
+                            let cols = &self.g_cols[p][s - 1][..self.g_counts[p][s - 1] as usize];
+                            let acc = self.a_times_cols(theta, &gp[p], cols);
+                            for (o, v) in gc[p].iter_mut().zip(acc) {
+                                *o = v * c[s - 1];
+                            }
+                        }
+                        gc[p][DPSIW[p]] += self.param_column(&xs, u, p);
+                        for (o, &v) in sum[p].iter_mut().zip(&gc[p]) {
+                            *o += w[s] * v;
+                        }
+                    }
+                    gp = gc;
+                }
+                let sixth = h / 6.0;
+                for p in 0..2 {
+                    for i in 0..N {
+                        out[p][i] = sixth * sum[p][i];
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// `x' = x + h/6 (k₁ + 2k₂ + 2k₃ + k₄)`.
+    #[inline(always)]
+    fn rk4_map(x: &[f64; N], k: &[[f64; N]; 4], h: f64, out: &mut [f64]) {
+        let sixth = h / 6.0;
+        for i in 0..N {
+            out[i] = x[i] + sixth * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
+        }
     }
 
     /// The alignment the creep moment of wheelset i sees (as the model).
@@ -308,20 +455,6 @@ impl<const N: usize> FastConicityModel<N> {
             self.derivative(&xs, theta, u, &mut k[s]);
         }
         k
-    }
-
-    /// The non-zeros of A(λ) in column order (the values of [`Self::rows`]).
-    #[inline(always)]
-    fn nonzeros(&self, a: &[[f64; N]; N]) -> [f64; MAX_NONZEROS] {
-        let mut vals = [0.0; MAX_NONZEROS];
-        let mut t = 0;
-        for j in 0..N {
-            for r in 0..self.counts[j] as usize {
-                vals[t] = a[j][self.rows[j][r] as usize];
-                t += 1;
-            }
-        }
-        vals
     }
 
     /// `out = I + c · M A` with A sparse by columns: column j of `M A` is
@@ -479,10 +612,7 @@ impl<const N: usize> Process<f64> for FastConicityModel<N> {
             }
             Discretisation::Rk4 => {
                 let k = self.stages::<4>(x, theta, u, h);
-                let sixth = h / 6.0;
-                for i in 0..N {
-                    out[i] = x[i] + sixth * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
-                }
+                Self::rk4_map(x, &k, h, out);
             }
         }
         Ok(())
@@ -499,30 +629,7 @@ impl<const N: usize> ProcessJacobian<f64> for FastConicityModel<N> {
         h: f64,
         f: MatMut<'_, f64>,
     ) -> KResult<()> {
-        let a = self.a_of(theta);
-        let mut out = [[0.0; N]; N];
-        match self.how {
-            Discretisation::Euler => {
-                for j in 0..N {
-                    for i in 0..N {
-                        out[j][i] = h * a[j][i] + self.eye[j][i];
-                    }
-                }
-            }
-            Discretisation::Rk4 => {
-                // Horner from the right (module docs).
-                let mut m = [[0.0; N]; N];
-                for j in 0..N {
-                    for i in 0..N {
-                        m[j][i] = 0.25 * h * a[j][i] + self.eye[j][i];
-                    }
-                }
-                let vals = self.nonzeros(&a);
-                self.horner_step(&vals, &m, h / 3.0, &mut out);
-                self.horner_step(&vals, &out, 0.5 * h, &mut m);
-                self.horner_step(&vals, &m, h, &mut out);
-            }
-        }
+        let out = self.state_jacobian(theta, h);
         write_columns(f, &out);
         Ok(())
     }
@@ -539,54 +646,42 @@ impl<const N: usize> ProcessParamJacobian<f64> for FastConicityModel<N> {
         g: MatMut<'_, f64>,
     ) -> KResult<()> {
         let x = as_state::<N>(x)?;
-        let mut out = [[0.0; N]; 2];
-        match self.how {
+        let k = match self.how {
+            Discretisation::Euler => [[0.0; N]; 3],
+            Discretisation::Rk4 => self.stages::<3>(x, theta, u, h),
+        };
+        let out = self.param_jacobian(x, theta, u, h, &k);
+        write_columns(g, &out);
+        Ok(())
+    }
+
+    /// One evaluation of the RK4 stages for the map and `∂x'/∂θ`, and `F`
+    /// (which does not depend on them), instead of the stages twice.
+    #[inline(always)]
+    fn predict_with_jacobians(
+        &self,
+        x: &[f64],
+        theta: &[f64],
+        u: &[f64],
+        h: f64,
+        x_next: &mut [f64],
+        f_x: MatMut<'_, f64>,
+        f_theta: MatMut<'_, f64>,
+    ) -> KResult<()> {
+        let x = as_state::<N>(x)?;
+        let k3 = match self.how {
             Discretisation::Euler => {
-                for (i, col) in out.iter_mut().enumerate() {
-                    col[DPSIW[i]] = h * self.param_column(x, u, i);
-                }
+                self.predict(x, theta, u, h, x_next)?;
+                [[0.0; N]; 3]
             }
             Discretisation::Rk4 => {
-                // The wrapper's recursion: G_s = c_s h A G_{s−1} + ∂f_c/∂θ(x_s),
-                // ∂x'/∂θ = h/6 (G_1 + 2 G_2 + 2 G_3 + G_4).
-                let a = self.a_of(theta);
-                let k = self.stages::<3>(x, theta, u, h);
-                let c = [0.5 * h, 0.5 * h, h];
-                let w = [1.0, 2.0, 2.0, 1.0];
-                let mut xs = *x;
-                let mut gp = [[0.0; N]; 2];
-                let mut sum = [[0.0; N]; 2];
-                for s in 0..4 {
-                    if s > 0 {
-                        for i in 0..N {
-                            xs[i] = x[i] + c[s - 1] * k[s - 1][i];
-                        }
-                    }
-                    let mut gc = [[0.0; N]; 2];
-                    for p in 0..2 {
-                        if s > 0 {
-                            let cols = &self.g_cols[p][s - 1][..self.g_counts[p][s - 1] as usize];
-                            let acc = mat_vec_cols(&a, &gp[p], cols);
-                            for (o, v) in gc[p].iter_mut().zip(acc) {
-                                *o = v * c[s - 1];
-                            }
-                        }
-                        gc[p][DPSIW[p]] += self.param_column(&xs, u, p);
-                        for (o, &v) in sum[p].iter_mut().zip(&gc[p]) {
-                            *o += w[s] * v;
-                        }
-                    }
-                    gp = gc;
-                }
-                let sixth = h / 6.0;
-                for p in 0..2 {
-                    for i in 0..N {
-                        out[p][i] = sixth * sum[p][i];
-                    }
-                }
+                let k = self.stages::<4>(x, theta, u, h);
+                Self::rk4_map(x, &k, h, x_next);
+                [k[0], k[1], k[2]]
             }
-        }
-        write_columns(g, &out);
+        };
+        write_columns(f_x, &self.state_jacobian(theta, h));
+        write_columns(f_theta, &self.param_jacobian(x, theta, u, h, &k3));
         Ok(())
     }
 }
