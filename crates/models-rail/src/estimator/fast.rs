@@ -478,15 +478,19 @@ impl<const N: usize> FastConicityModel<N> {
             // (the three Horner steps 10–20 % faster than with the loop of
             // run-time length, which stays for longer columns; the same
             // sums in the same order).
-            let acc = match count {
-                1 => combine::<N, 1>(m, rows, v),
-                2 => combine::<N, 2>(m, rows, v),
-                3 => combine::<N, 3>(m, rows, v),
-                4 => combine::<N, 4>(m, rows, v),
-                5 => combine::<N, 5>(m, rows, v),
-                6 => combine::<N, 6>(m, rows, v),
-                7 => combine::<N, 7>(m, rows, v),
-                8 => combine::<N, 8>(m, rows, v),
+            // Each arm finishes the column itself (`c · sum + I`): a sum
+            // returned out of the match went through the stack, and its
+            // reload as a whole vector waited for the narrower stores.
+            let eye = &self.eye[j];
+            match count {
+                1 => combine::<N, 1>(m, rows, v, c, eye, out_j),
+                2 => combine::<N, 2>(m, rows, v, c, eye, out_j),
+                3 => combine::<N, 3>(m, rows, v, c, eye, out_j),
+                4 => combine::<N, 4>(m, rows, v, c, eye, out_j),
+                5 => combine::<N, 5>(m, rows, v, c, eye, out_j),
+                6 => combine::<N, 6>(m, rows, v, c, eye, out_j),
+                7 => combine::<N, 7>(m, rows, v, c, eye, out_j),
+                8 => combine::<N, 8>(m, rows, v, c, eye, out_j),
                 _ => {
                     let mut acc = [0.0; N];
                     for (&k, &s) in rows.iter().zip(v) {
@@ -494,23 +498,26 @@ impl<const N: usize> FastConicityModel<N> {
                             *o += mv * s;
                         }
                     }
-                    acc
+                    for (o, (&v, &e)) in out_j.iter_mut().zip(acc.iter().zip(eye)) {
+                        *o = v * c + e;
+                    }
                 }
-            };
-            for (o, (&v, &e)) in out_j.iter_mut().zip(acc.iter().zip(&self.eye[j])) {
-                *o = v * c + e;
             }
         }
     }
 }
 
-/// `Σ_r m[:, rows[r]] · vals[r]` over `C` terms, in order from zero.
+/// `out = c · Σ_r m[:, rows[r]] · vals[r] + eye` over `C` terms, the sum
+/// in order from zero.
 #[inline(always)]
 fn combine<const N: usize, const C: usize>(
     m: &[[f64; N]; N],
     rows: &[u8],
     vals: &[f64],
-) -> [f64; N] {
+    c: f64,
+    eye: &[f64; N],
+    out: &mut [f64; N],
+) {
     let (rows, vals): (&[u8; C], &[f64; C]) = (
         rows.try_into().expect("C rows"),
         vals.try_into().expect("C values"),
@@ -522,7 +529,9 @@ fn combine<const N: usize, const C: usize>(
             acc[i] += col[i] * s;
         }
     }
-    acc
+    for i in 0..N {
+        out[i] = acc[i] * c + eye[i];
+    }
 }
 
 /// `A v` over the listed columns of A only (the others meet zeros of v).
