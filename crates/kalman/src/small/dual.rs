@@ -87,7 +87,10 @@ impl<T: Scalar, const N: usize, const P: usize, const MM: usize> Workspace<T, N,
 /// recurrent `H_θ`, `R_θ`, bounds, Joseph or standard form, adaptive
 /// Q/R, NIS window), errors and checkpoints of [`DualEkf`](crate::DualEkf)
 /// on stack arrays, with the step compiled for the CPU's vector
-/// instructions ([`SimdLevel`]). Implements [`ParameterEstimator`].
+/// instructions ([`SimdLevel`]). Implements [`ParameterEstimator`]. The
+/// prediction asks the model for the map and both process Jacobians in one
+/// call, [`ProcessParamJacobian::predict_with_jacobians`] (by default the
+/// three methods in turn).
 ///
 /// For small models; the general [`DualEkf`](crate::DualEkf) takes over
 /// from a few dozen states on. Its [`checkpoint`](Self::checkpoint) is a

@@ -17,7 +17,9 @@
 //! columns; the generic [`Rk4`](kalman::discretize::Rk4) wrapper instead
 //! evaluates A four times and multiplies dense 16 × 16 matrices three
 //! times. `∂x'/∂θ` follows the wrapper's stage recursion
-//! `G_s = c_s h A G_{s−1} + ∂f_c/∂θ(x_s)` with matrix–vector products.
+//! `G_s = c_s h A G_{s−1} + ∂f_c/∂θ(x_s)` with matrix–vector products;
+//! the fused `predict_with_jacobians` (what the fixed-size dual EKF calls)
+//! evaluates the stages once for the map and for `∂x'/∂θ`.
 //! Euler is `F = I + hA`, `∂x'/∂θ = h ∂f_c/∂θ`.
 //!
 //! [`FastConicityModel`] takes its structure from the [`ConicityModel`]
