@@ -108,8 +108,6 @@ pub struct FastConicityModel<const N: usize> {
     /// λ entries that A(0) lacks), and where each λ entry sits among them.
     vals0: [f64; MAX_NONZEROS],
     lambda_slots: [usize; 4],
-    /// Each λ entry as a column: its coefficient at its row, zero elsewhere.
-    lambda_cols: [[f64; N]; 4],
     lambda_count: usize,
     /// `2 f11 b0 / (r0 I_w)`.
     gain: f64,
@@ -231,10 +229,6 @@ impl<const N: usize> FastConicityModel<N> {
                 t += 1;
             }
         }
-        let mut lambda_cols = [[0.0; N]; 4];
-        for (col, &(i, _, _, d)) in lambda_cols.iter_mut().zip(&lambda_entries[..lambda_count]) {
-            col[i] = d;
-        }
         let hm = model.measurement_matrix();
         let mut h = [[0.0; N_MEASUREMENTS]; N];
         for (j, col) in h.iter_mut().enumerate() {
@@ -265,7 +259,6 @@ impl<const N: usize> FastConicityModel<N> {
             lambda_entries,
             vals0,
             lambda_slots,
-            lambda_cols,
             lambda_count,
             gain,
             h,
@@ -298,14 +291,8 @@ impl<const N: usize> FastConicityModel<N> {
         for (o, (&a, &e)) in m.as_flattened_mut().iter_mut().zip(src) {
             *o = c * a + e;
         }
-        // The λ entries as whole-column vector additions: a scalar store
-        // into a column just written as vectors stalls the next vector load
-        // of that column (no store forwarding).
-        for (e, &(_, j, p, _)) in self.lambda_entries[..self.lambda_count].iter().enumerate() {
-            let s = c * theta[p];
-            for (mv, &l) in m[j].iter_mut().zip(&self.lambda_cols[e]) {
-                *mv += s * l;
-            }
+        for &(i, j, p, d) in &self.lambda_entries[..self.lambda_count] {
+            m[j][i] += (c * theta[p]) * d;
         }
         m
     }
