@@ -749,3 +749,80 @@ fn the_mass_spring_damper_problem_gives_the_same_estimates() {
     // general filter does in `dual_joint.rs`.
     assert!((fast.params()[0] - common::MSD_K).abs() < 0.02 * common::MSD_K);
 }
+
+/// x' = x, y = x with four states: the innovation covariance is
+/// `P⁻ + R`, diagonal, so its log-determinant is known in closed form.
+#[derive(Debug, Clone)]
+struct Still4;
+
+impl Process<f64> for Still4 {
+    fn dims(&self) -> Dims {
+        Dims::states(4)
+    }
+    fn predict(
+        &self,
+        x: &[f64],
+        _: &[f64],
+        _: &[f64],
+        _: f64,
+        o: &mut [f64],
+    ) -> kalman::Result<()> {
+        o.copy_from_slice(x);
+        Ok(())
+    }
+}
+impl ProcessJacobian<f64> for Still4 {
+    fn df_dx(
+        &self,
+        _: &[f64],
+        _: &[f64],
+        _: &[f64],
+        _: f64,
+        mut f: MatMut<'_, f64>,
+    ) -> kalman::Result<()> {
+        (0..4).for_each(|i| f[(i, i)] = 1.0);
+        Ok(())
+    }
+}
+impl Measurement<f64> for Still4 {
+    fn measurement_dim(&self) -> usize {
+        4
+    }
+    fn measure(&self, x: &[f64], _: &[f64], y: &mut [f64]) -> kalman::Result<()> {
+        y.copy_from_slice(x);
+        Ok(())
+    }
+}
+impl MeasurementJacobian<f64> for Still4 {
+    fn dh_dx(&self, _: &[f64], _: &[f64], mut h: MatMut<'_, f64>) -> kalman::Result<()> {
+        (0..4).for_each(|i| h[(i, i)] = 1.0);
+        Ok(())
+    }
+}
+
+#[test]
+fn the_log_likelihood_survives_a_determinant_below_the_normal_range() {
+    // S = 2e-160 I: det S = 1.6e-639 and even Π L_ii = 4e-320 is
+    // subnormal, so the fixed-size update takes its sum-of-logarithms
+    // branch. Zero innovation: ln L = −½ (4 ln 2π + 4 ln 2e-160).
+    let (p, r): (f64, f64) = (1e-160, 1e-160);
+    let config = EkfConfig::new(vec![0.0; 4], diag(&[p; 4]), diag(&[0.0; 4]), diag(&[r; 4]));
+    let expected = -0.5 * 4.0 * ((2.0 * std::f64::consts::PI).ln() + (p + r).ln());
+    let mut general = Ekf::new(Still4, config.clone()).unwrap();
+    for level in levels() {
+        let mut fast = SmallEkf::<f64, Still4, 4, 4>::new(Still4, config.clone())
+            .unwrap()
+            .with_simd_level(level)
+            .unwrap();
+        let ll = fast.step(&[], 1.0, &[0.0; 4]).unwrap().log_likelihood;
+        assert!(
+            (ll - expected).abs() < 1e-12 * expected.abs(),
+            "{level:?}: {ll} vs {expected}"
+        );
+    }
+    let ll = general.step(&[], 1.0, &[0.0; 4]).unwrap().log_likelihood;
+    assert!(
+        (ll - expected).abs() < 1e-12 * expected.abs(),
+        "general: {ll} vs {expected}"
+    );
+}
