@@ -182,11 +182,13 @@ fn bench(c: &mut Criterion) {
                 let make = || -> BoxedFilter {
                     match (path, mode) {
                         ("fast", Some(mode)) => {
-                            fast::dual_filter(model(how), process(), dual_config(mode))
+                            fast::dual_filter(model(how), process(), dual_config(mode), 1e-3)
                                 .expect("filter")
                         }
-                        ("fast", None) => fast::joint_filter(model(how), process(), joint_config())
-                            .expect("filter"),
+                        ("fast", None) => {
+                            fast::joint_filter(model(how), process(), joint_config(), 1e-3)
+                                .expect("filter")
+                        }
                         (_, Some(mode)) => Box::new(
                             DualEkf::with_parameter_process(
                                 model(how),

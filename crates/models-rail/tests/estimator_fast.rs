@@ -72,15 +72,26 @@ fn random_state(rng: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
 
 fn compare_models<const N: usize>(alignment: AlignmentModel) {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    for how in [Discretisation::Rk4, Discretisation::Euler] {
-        let fast = FastConicityModel::<N>::new(&model(alignment), how).unwrap();
+    for (how, tabulated) in [
+        (Discretisation::Rk4, false),
+        (Discretisation::Euler, false),
+        (Discretisation::Rk4, true),
+        (Discretisation::Euler, true),
+    ] {
+        let mut fast = FastConicityModel::<N>::new(&model(alignment), how).unwrap();
+        if tabulated {
+            // Tabulated for 1 ms: the trials at 1 ms use the table, those
+            // at 0.5 and 2 ms the general evaluation.
+            fast = fast.with_step(1e-3).unwrap();
+            assert!(fast.is_tabulated(), "{alignment:?} {how:?}");
+        }
         let generic = DiscreteModel::new(model(alignment), how);
-        for trial in 0..50 {
+        for trial in 0..60 {
             let x = random_state(&mut rng, N);
             let th = [rng.random_range(0.01..0.6), rng.random_range(0.01..0.6)];
             let u = [rng.random_range(-3e-3..3e-3), rng.random_range(-3e-3..3e-3)];
             let dt = [1e-3, 5e-4, 2e-3][trial % 3];
-            let tag = format!("{alignment:?} {how:?} trial {trial}");
+            let tag = format!("{alignment:?} {how:?} tabulated {tabulated} trial {trial}");
             let (mut a, mut b) = (vec![0.0; N], vec![0.0; N]);
             fast.predict(&x, &th, &u, dt, &mut a).unwrap();
             generic.predict(&x, &th, &u, dt, &mut b).unwrap();
@@ -264,12 +275,13 @@ fn joint_config(n: usize) -> JointEkfConfig<f64> {
 
 fn dual_checks<const N: usize>(alignment: AlignmentModel, run: &[([f64; 4], [f64; 2])]) {
     let discrete = || DiscreteModel::new(model(alignment), Discretisation::Rk4);
-    let fast_model =
-        || FastConicityModel::<N>::new(&model(alignment), Discretisation::Rk4).unwrap();
-    for (mode, adaptation) in [
-        (ParamJacobianMode::Static, NoiseAdaptation::Fixed),
-        (ParamJacobianMode::Recurrent, NoiseAdaptation::Fixed),
+    for (mode, adaptation, tabulated) in [
+        (ParamJacobianMode::Static, NoiseAdaptation::Fixed, false),
+        (ParamJacobianMode::Recurrent, NoiseAdaptation::Fixed, false),
+        (ParamJacobianMode::Static, NoiseAdaptation::Fixed, true),
+        (ParamJacobianMode::Recurrent, NoiseAdaptation::Fixed, true),
     ] {
+        let fast_model = || fast_model::<N>(alignment, tabulated);
         let config = dual_config(N, mode, adaptation);
         let general = || {
             DualEkf::with_parameter_process(
@@ -280,7 +292,7 @@ fn dual_checks<const N: usize>(alignment: AlignmentModel, run: &[([f64; 4], [f64
             .unwrap()
         };
         one_step_checks(
-            &format!("dual EKF, {alignment:?}, {mode:?}, {adaptation:?}"),
+            &format!("dual EKF, {alignment:?}, {mode:?}, {adaptation:?}, tabulated {tabulated}"),
             run,
             general(),
             |g| g.checkpoint(),
@@ -313,27 +325,39 @@ fn joint_checks<const N: usize, const Z: usize>(
         JointEkf::with_parameter_process(discrete(), RailParameterProcess::Constant, config.clone())
             .unwrap()
     };
-    one_step_checks(
-        &format!("joint EKF, {alignment:?}"),
-        run,
-        general(),
-        |g| g.checkpoint(),
-        |c| {
-            let mut g = general();
-            g.restore(c).unwrap();
-            g
-        },
-        |c| {
-            let mut f = SmallJointEkf::<f64, _, _, N, 2, Z, 4>::with_parameter_process(
-                FastConicityModel::<N>::new(&model(alignment), Discretisation::Rk4).unwrap(),
-                RailParameterProcess::Constant,
-                config.clone(),
-            )
-            .unwrap();
-            f.restore(c).unwrap();
-            f
-        },
-    );
+    for tabulated in [false, true] {
+        one_step_checks(
+            &format!("joint EKF, {alignment:?}, tabulated {tabulated}"),
+            run,
+            general(),
+            |g| g.checkpoint(),
+            |c| {
+                let mut g = general();
+                g.restore(c).unwrap();
+                g
+            },
+            |c| {
+                let mut f = SmallJointEkf::<f64, _, _, N, 2, Z, 4>::with_parameter_process(
+                    fast_model::<N>(alignment, tabulated),
+                    RailParameterProcess::Constant,
+                    config.clone(),
+                )
+                .unwrap();
+                f.restore(c).unwrap();
+                f
+            },
+        );
+    }
+}
+
+/// The fast RK4 model, tabulated for 1 ms (the runs' step) or not.
+fn fast_model<const N: usize>(alignment: AlignmentModel, tabulated: bool) -> FastConicityModel<N> {
+    let m = FastConicityModel::<N>::new(&model(alignment), Discretisation::Rk4).unwrap();
+    if tabulated {
+        m.with_step(1e-3).unwrap()
+    } else {
+        m
+    }
 }
 
 /// The whole step from the same filter state: every 50 steps of a run,
@@ -373,8 +397,13 @@ fn whole_runs_agree_from_a_well_conditioned_start() {
     let discrete = || DiscreteModel::new(model(AlignmentModel::Input), Discretisation::Rk4);
     for mode in [ParamJacobianMode::Static, ParamJacobianMode::Recurrent] {
         let config = small_p0(dual_config(n, mode, NoiseAdaptation::Fixed));
-        let mut fast =
-            fast::dual_filter(discrete(), RailParameterProcess::Constant, config.clone()).unwrap();
+        let mut fast = fast::dual_filter(
+            discrete(),
+            RailParameterProcess::Constant,
+            config.clone(),
+            1e-3,
+        )
+        .unwrap();
         let mut general =
             DualEkf::with_parameter_process(discrete(), RailParameterProcess::Constant, config)
                 .unwrap();
@@ -382,8 +411,13 @@ fn whole_runs_agree_from_a_well_conditioned_start() {
     }
     let mut config = joint_config(n);
     config.p_x0 = diag(&vec![1e-4; n]);
-    let mut fast =
-        fast::joint_filter(discrete(), RailParameterProcess::Constant, config.clone()).unwrap();
+    let mut fast = fast::joint_filter(
+        discrete(),
+        RailParameterProcess::Constant,
+        config.clone(),
+        1e-3,
+    )
+    .unwrap();
     let mut general =
         JointEkf::with_parameter_process(discrete(), RailParameterProcess::Constant, config)
             .unwrap();
@@ -424,10 +458,16 @@ fn the_estimator_hook_builds_the_fast_filters() {
                 discrete(),
                 RailParameterProcess::Constant,
                 dual_config(n, ParamJacobianMode::Recurrent, NoiseAdaptation::Fixed),
+                1e-3,
             )
             .unwrap(),
-            fast::joint_filter(discrete(), RailParameterProcess::Constant, joint_config(n))
-                .unwrap(),
+            fast::joint_filter(
+                discrete(),
+                RailParameterProcess::Constant,
+                joint_config(n),
+                1e-3,
+            )
+            .unwrap(),
         ];
         for f in filters.iter_mut() {
             for (y, u) in &run[..50] {

@@ -22,6 +22,16 @@
 //! evaluates the stages once for the map and for `∂x'/∂θ`.
 //! Euler is `F = I + hA`, `∂x'/∂θ = h ∂f_c/∂θ`.
 //!
+//! Faster still at the one step the estimator uses, its sample period
+//! ([`FastConicityModel::with_step`]): with the input held, the model is
+//! linear in `z = [x; u]`, so either discretisation is a matrix polynomial
+//! `z' = T(λ) z` whose coefficients depend on h only. For the rail model
+//! `T` is affine in λ up to a few entries quadratic in λ (of order h⁴),
+//! so the step needs three matrix–vector products and one pass over three
+//! tabulated matrices instead of the stages and the Horner products
+//! (`step_table.rs` has the derivation and the checks the table is built
+//! with).
+//!
 //! [`FastConicityModel`] takes its structure from the [`ConicityModel`]
 //! itself (A at λ = 0 and the λ entries from the model's own Jacobians), so
 //! the two cannot drift apart; `tests/estimator_fast.rs` checks the map and
@@ -30,7 +40,8 @@
 //!
 //! [`dual_filter`] and [`joint_filter`] build the filters the
 //! [`ConicityEstimator`](super::ConicityEstimator) runs: the fixed-size
-//! ones for the 16- and 18-state models, the general faer ones otherwise.
+//! ones on the tabulated fast model for the 16- and 18-state models, the
+//! general faer ones otherwise.
 
 use faer::{Mat, MatMut};
 use kalman::discretize::{ContinuousJacobian, ContinuousParamJacobian};
@@ -45,6 +56,7 @@ use super::config::Discretisation;
 use super::discrete::DiscreteModel;
 use super::model::{AlignmentModel, ConicityModel, N_MEASUREMENTS, alignment_error_index};
 use super::parameter_process::RailParameterProcess;
+use super::step_table::StepTable;
 use crate::vehicle::{N_STATES, State};
 use crate::{RailError, Result};
 
@@ -113,6 +125,8 @@ pub struct FastConicityModel<const N: usize> {
     gain: f64,
     /// H (4 × N), column-major.
     h: [[f64; N_MEASUREMENTS]; N],
+    /// The discrete map tabulated for one step ([`Self::with_step`]).
+    table: Option<StepTable<N>>,
 }
 
 impl<const N: usize> FastConicityModel<N> {
@@ -262,7 +276,72 @@ impl<const N: usize> FastConicityModel<N> {
             lambda_count,
             gain,
             h,
+            table: None,
         })
+    }
+
+    /// Tabulates the discrete map for the step `h_s` (s), the sensors'
+    /// sample period: a call with exactly this step then evaluates the map
+    /// and both Jacobians from a matrix polynomial in λ computed here
+    /// (`z' = T(λ) [x; u]`, see the `step_table` notes in the module docs)
+    /// instead of the RK4 stages and the Horner products — the same values
+    /// to rounding, several times faster. Calls with another step take the
+    /// general evaluation. A model whose map has no short polynomial form
+    /// keeps the general evaluation ([`Self::is_tabulated`] tells).
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`] when `h_s` is not finite and
+    /// positive.
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::estimator::fast::FastConicityModel;
+    /// use models_rail::estimator::{AlignmentModel, ConicityModel, Discretisation};
+    /// use models_rail::vehicle::VehicleParams;
+    /// let p = VehicleParams::design_default()?;
+    /// let model = ConicityModel::new(&p, 250.0 / 3.6, AlignmentModel::Input)?;
+    /// let fast = FastConicityModel::<16>::new(&model, Discretisation::Rk4)?.with_step(1e-3)?;
+    /// assert!(fast.is_tabulated());
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
+    pub fn with_step(mut self, h_s: f64) -> Result<Self> {
+        if !(h_s.is_finite() && h_s > 0.0) {
+            return Err(RailError::invalid(
+                "estimator.fast.step",
+                format!("must be finite and positive, got {h_s}"),
+            ));
+        }
+        // Ê_p: the λ entries of A, and the input u_p at dψw_p (the
+        // creep moment's +g λ_p y_irr,p, when the model sees the input).
+        let mut entries = [(0, 0, 0, 0.0); 6];
+        let mut count = 0;
+        for &(i, j, p, d) in &self.lambda_entries[..self.lambda_count] {
+            entries[count] = (i, j, p, d);
+            count += 1;
+        }
+        if self.alignment != AlignmentModel::Ignored {
+            for (p, &row) in DPSIW.iter().enumerate() {
+                entries[count] = (row, N + p, p, self.gain);
+                count += 1;
+            }
+        }
+        let horner = match self.how {
+            Discretisation::Euler => vec![h_s],
+            Discretisation::Rk4 => vec![0.25 * h_s, h_s / 3.0, 0.5 * h_s, h_s],
+        };
+        self.table = StepTable::new(&self.a0, &entries[..count], &horner, h_s);
+        Ok(self)
+    }
+
+    /// Whether the map is tabulated for a step ([`Self::with_step`]).
+    pub fn is_tabulated(&self) -> bool {
+        self.table.is_some()
+    }
+
+    /// The table, when there is one for the step `h`.
+    #[inline(always)]
+    fn table_for(&self, h: f64) -> Option<&StepTable<N>> {
+        self.table.as_ref().filter(|t| t.h == h)
     }
 
     /// The discretisation.
@@ -539,7 +618,7 @@ fn mat_vec_cols<const N: usize>(a: &[[f64; N]; N], v: &[f64; N], cols: &[u8]) ->
 /// `A x` for a column-major A, by columns; the even and odd columns are
 /// summed separately (two independent chains of additions), then added.
 #[inline(always)]
-fn mat_vec<const N: usize>(a: &[[f64; N]; N], x: &[f64; N]) -> [f64; N] {
+pub(super) fn mat_vec<const N: usize>(a: &[[f64; N]; N], x: &[f64; N]) -> [f64; N] {
     let mut even = [0.0; N];
     let mut odd = [0.0; N];
     let mut j = 0;
@@ -600,6 +679,10 @@ impl<const N: usize> Process<f64> for FastConicityModel<N> {
     #[inline(always)]
     fn predict(&self, x: &[f64], theta: &[f64], u: &[f64], h: f64, out: &mut [f64]) -> KResult<()> {
         let x = as_state::<N>(x)?;
+        if let Some(t) = self.table_for(h) {
+            out.copy_from_slice(&t.map_and_param_jacobian(x, u, theta).0);
+            return Ok(());
+        }
         match self.how {
             Discretisation::Euler => {
                 let mut d = [0.0; N];
@@ -627,6 +710,10 @@ impl<const N: usize> ProcessJacobian<f64> for FastConicityModel<N> {
         h: f64,
         f: MatMut<'_, f64>,
     ) -> KResult<()> {
+        if let Some(t) = self.table_for(h) {
+            t.write_state_jacobian(theta, f);
+            return Ok(());
+        }
         let out = self.state_jacobian(theta, h);
         write_columns(f, &out);
         Ok(())
@@ -644,6 +731,10 @@ impl<const N: usize> ProcessParamJacobian<f64> for FastConicityModel<N> {
         g: MatMut<'_, f64>,
     ) -> KResult<()> {
         let x = as_state::<N>(x)?;
+        if let Some(t) = self.table_for(h) {
+            write_columns(g, &t.map_and_param_jacobian(x, u, theta).1);
+            return Ok(());
+        }
         let k = match self.how {
             Discretisation::Euler => [[0.0; N]; 3],
             Discretisation::Rk4 => self.stages::<3>(x, theta, u, h),
@@ -667,6 +758,13 @@ impl<const N: usize> ProcessParamJacobian<f64> for FastConicityModel<N> {
         f_theta: MatMut<'_, f64>,
     ) -> KResult<()> {
         let x = as_state::<N>(x)?;
+        if let Some(t) = self.table_for(h) {
+            let (next, g) = t.map_and_param_jacobian(x, u, theta);
+            x_next.copy_from_slice(&next);
+            t.write_state_jacobian(theta, f_x);
+            write_columns(f_theta, &g);
+            return Ok(());
+        }
         let k3 = match self.how {
             Discretisation::Euler => {
                 self.predict(x, theta, u, h, x_next)?;
@@ -718,28 +816,31 @@ impl<const N: usize> MeasurementParamJacobian<f64> for FastConicityModel<N> {
 }
 
 /// The estimator's dual EKF on `model`: the fixed-size filter for the 16-
-/// and 18-state models, the general one otherwise (same configuration,
-/// same results to rounding).
+/// and 18-state models, on the fast model tabulated for the sample period
+/// `step_s` (s; [`FastConicityModel::with_step`]), the general one
+/// otherwise (same configuration, same results to rounding).
 ///
 /// # Errors
-/// Filter construction errors, as [`DualEkf::with_parameter_process`].
+/// Filter construction errors, as [`DualEkf::with_parameter_process`];
+/// a `step_s` that is not finite and positive.
 pub fn dual_filter(
     model: DiscreteModel,
     process: RailParameterProcess,
     config: DualEkfConfig<f64>,
+    step_s: f64,
 ) -> Result<BoxedFilter> {
     let how = discretisation(&model);
     Ok(match model.continuous().state_dim() {
         N_STATES => Box::new(
             SmallDualEkf::<_, _, _, N_STATES, 2, N_MEASUREMENTS>::with_parameter_process(
-                FastConicityModel::<N_STATES>::new(model.continuous(), how)?,
+                FastConicityModel::<N_STATES>::new(model.continuous(), how)?.with_step(step_s)?,
                 process,
                 config,
             )?,
         ),
         18 => Box::new(
             SmallDualEkf::<_, _, _, 18, 2, N_MEASUREMENTS>::with_parameter_process(
-                FastConicityModel::<18>::new(model.continuous(), how)?,
+                FastConicityModel::<18>::new(model.continuous(), how)?.with_step(step_s)?,
                 process,
                 config,
             )?,
@@ -748,27 +849,30 @@ pub fn dual_filter(
     })
 }
 
-/// The estimator's joint EKF on `model`, fixed-size for 16 and 18 states.
+/// The estimator's joint EKF on `model`, fixed-size for 16 and 18 states
+/// (the fast model tabulated for the sample period `step_s`, s).
 ///
 /// # Errors
-/// Filter construction errors, as [`JointEkf::with_parameter_process`].
+/// Filter construction errors, as [`JointEkf::with_parameter_process`];
+/// a `step_s` that is not finite and positive.
 pub fn joint_filter(
     model: DiscreteModel,
     process: RailParameterProcess,
     config: JointEkfConfig<f64>,
+    step_s: f64,
 ) -> Result<BoxedFilter> {
     let how = discretisation(&model);
     Ok(match model.continuous().state_dim() {
         N_STATES => Box::new(
             SmallJointEkf::<_, _, _, N_STATES, 2, 18, N_MEASUREMENTS>::with_parameter_process(
-                FastConicityModel::<N_STATES>::new(model.continuous(), how)?,
+                FastConicityModel::<N_STATES>::new(model.continuous(), how)?.with_step(step_s)?,
                 process,
                 config,
             )?,
         ),
         18 => Box::new(
             SmallJointEkf::<_, _, _, 18, 2, 20, N_MEASUREMENTS>::with_parameter_process(
-                FastConicityModel::<18>::new(model.continuous(), how)?,
+                FastConicityModel::<18>::new(model.continuous(), how)?.with_step(step_s)?,
                 process,
                 config,
             )?,

@@ -12,6 +12,7 @@ pub mod model;
 pub mod paper;
 pub mod parameter_process;
 pub mod run;
+mod step_table;
 pub mod track_input;
 
 pub use config::{

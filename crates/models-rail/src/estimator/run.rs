@@ -255,14 +255,14 @@ impl ConicityEstimator {
                     .with_bounds(bounds)
                     .with_noise_adaptation(adaptation);
                 c.nis_window = window;
-                super::fast::dual_filter(model, process, c)?
+                super::fast::dual_filter(model, process, c, dt)?
             }
             FilterKind::Jekf => {
                 let mut c = JointEkfConfig::new(x0, p_x0, q_x, r, theta0, p_theta0, q_theta)
                     .with_bounds(bounds)
                     .with_noise_adaptation(adaptation);
                 c.nis_window = window;
-                super::fast::joint_filter(model, process, c)?
+                super::fast::joint_filter(model, process, c, dt)?
             }
         };
         Ok(Self {

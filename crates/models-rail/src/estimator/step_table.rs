@@ -1,0 +1,277 @@
+//! The discretised conicity model tabulated for one step size.
+//!
+//! With the input held over the step, the model is linear in the augmented
+//! state `z = [x; u]` (`u̇ = 0`):
+//!
+//! ```text
+//! ż = Â(λ) z,   Â(λ) = Â₀ + λ₁ Ê₁ + λ₂ Ê₂,
+//! ```
+//!
+//! where `Ê_p` holds what a unit λ_p adds: the creep-moment entries
+//! `−g` at (dψw_p, yw_p), `+g` at the record-error state and at the input
+//! u_p (DESIGN.md §3). On a linear system both discretisations are a
+//! matrix polynomial of `hÂ`: explicit Euler `I + hÂ`, classical RK4 the
+//! Taylor polynomial `I + hÂ + (hÂ)²/2 + (hÂ)³/6 + (hÂ)⁴/24` (Horner:
+//! `I + hÂ(I + h/2 Â(I + h/3 Â(I + h/4 Â)))`). So the discrete map is
+//! `z' = T(λ) z` with `T` a matrix polynomial in (λ₁, λ₂) whose
+//! coefficients depend on h only, and its derivatives are
+//! `∂x'/∂x = T_xx(λ)`, `∂x'/∂λ_p = ∂T_x/∂λ_p(λ) z` — the same values the
+//! generic RK4 wrapper's stage recursions give, to rounding.
+//!
+//! [`StepTable::new`] computes the coefficients once for the sample
+//! period by running that Horner scheme on polynomials in λ. For the rail
+//! model most products with two `Ê` vanish: `Ê_i Â₀ᵇ Ê_j` is non-zero only
+//! if b steps of Â₀ lead from the yaw rate ψ̇w_j (the row of `Ê_j`) to a
+//! column of `Ê_i` (y_w,i, the record error, the input). The yaw rate
+//! enters the lateral acceleration of its own wheelset, which reaches y_w
+//! through ẏw: b = 2, and only for i = j. So the only quadratic terms are
+//! `(h⁴/24) Ê_i Â₀² Ê_i`, one entry per column of `Ê_i` (2, 4 or 6 in all
+//! with the alignment ignored, as input, recorded with error), and there
+//! are none of degree three or four. The construction does not assume
+//! this: it computes every coefficient and checks. The table keeps `T` at λ = 0, the two linear
+//! coefficients dense, and the quadratic terms as a list of entries; it
+//! is used only when the higher coefficients are exactly zero and the
+//! list is short (otherwise the caller evaluates the stages).
+
+use faer::MatMut;
+
+use super::fast::mat_vec;
+
+/// The most columns with quadratic terms a table keeps (the rail model
+/// has 4: the two y_w and u columns, λ_p² each; 6 with the record-error
+/// states).
+const MAX_QUADRATIC: usize = 8;
+
+/// The quadratic terms of one column of `T`: `λ_i λ_j q` in column `col`
+/// of z (i ≤ j). Kept as a whole column so that they are added with
+/// vector operations (scalar additions into columns just stored, then
+/// reloaded as vectors, stall on store forwarding).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct QuadraticColumn<const N: usize> {
+    pub col: usize,
+    pub i: usize,
+    pub j: usize,
+    pub q: [f64; N],
+}
+
+/// The discrete map `z' = T(λ) z` of a step of size `h` (module docs),
+/// column-major, split into the columns acting on x and on u.
+#[derive(Debug, Clone)]
+pub(crate) struct StepTable<const N: usize> {
+    /// The step the table is for (s).
+    pub h: f64,
+    /// `T` at λ = 0, columns acting on x.
+    pub f0: [[f64; N]; N],
+    /// `T` at λ = 0, columns acting on u.
+    pub f0_u: [[f64; N]; 2],
+    /// `∂T/∂λ_p` at λ = 0, columns acting on x.
+    pub d: [[[f64; N]; N]; 2],
+    /// `∂T/∂λ_p` at λ = 0, columns acting on u.
+    pub d_u: [[[f64; N]; 2]; 2],
+    /// The quadratic terms (the first `quadratic_count` are used).
+    pub quadratic: [QuadraticColumn<N>; MAX_QUADRATIC],
+    pub quadratic_count: usize,
+}
+
+/// The monomials λ₁ᵃ λ₂ᵇ of degree ≤ 4, by degree.
+const MONOMIALS: [(usize, usize); 15] = [
+    (0, 0),
+    (1, 0),
+    (0, 1),
+    (2, 0),
+    (1, 1),
+    (0, 2),
+    (3, 0),
+    (2, 1),
+    (1, 2),
+    (0, 3),
+    (4, 0),
+    (3, 1),
+    (2, 2),
+    (1, 3),
+    (0, 4),
+];
+
+fn monomial(a: usize, b: usize) -> Option<usize> {
+    MONOMIALS.iter().position(|&m| m == (a, b))
+}
+
+impl<const N: usize> StepTable<N> {
+    /// The table of `T(hÂ(λ))` for the Horner factors `horner` (Euler
+    /// `[h]`, RK4 `[h/4, h/3, h/2, h]`: `M ← I + c Â M` for each, from
+    /// M = I), with `Â₀ = [[a0, 0], [0, 0]]` and `Ê_p` given by `entries`
+    /// `(row, column of z, p, value per unit λ_p)`. `None` when `T` has
+    /// terms of degree three or more in λ, or more quadratic entries than
+    /// the table keeps.
+    pub fn new(
+        a0: &[[f64; N]; N],
+        entries: &[(usize, usize, usize, f64)],
+        horner: &[f64],
+        h: f64,
+    ) -> Option<Self> {
+        let nz = N + 2;
+        let at = |i: usize, j: usize| j * nz + i;
+        // One dense nz × nz matrix per monomial; M = I.
+        let mut m = vec![vec![0.0; nz * nz]; MONOMIALS.len()];
+        for i in 0..nz {
+            m[0][at(i, i)] = 1.0;
+        }
+        for &c in horner {
+            let mut next = vec![vec![0.0; nz * nz]; MONOMIALS.len()];
+            for (t, &(a, b)) in MONOMIALS.iter().enumerate() {
+                // Â₀ M_(a,b): only the x rows of Â₀ are non-zero.
+                for j in 0..nz {
+                    for k in 0..N {
+                        let s = m[t][at(k, j)];
+                        if s != 0.0 {
+                            for i in 0..N {
+                                next[t][at(i, j)] += a0[k][i] * s;
+                            }
+                        }
+                    }
+                }
+                // Ê_p M_(monomial / λ_p).
+                for &(r, col, p, v) in entries {
+                    let src = match p {
+                        0 => a.checked_sub(1).and_then(|a1| monomial(a1, b)),
+                        _ => b.checked_sub(1).and_then(|b1| monomial(a, b1)),
+                    };
+                    if let Some(src) = src {
+                        for j in 0..nz {
+                            next[t][at(r, j)] += v * m[src][at(col, j)];
+                        }
+                    }
+                }
+                for e in next[t].iter_mut() {
+                    *e *= c;
+                }
+            }
+            for i in 0..nz {
+                next[0][at(i, i)] += 1.0;
+            }
+            m = next;
+        }
+        // Only the x rows of T matter (the u rows are the identity).
+        let x_rows_zero = |t: usize| (0..nz).all(|j| (0..N).all(|i| m[t][at(i, j)] == 0.0));
+        if !(6..MONOMIALS.len()).all(x_rows_zero) {
+            return None;
+        }
+        let mut quadratic = [QuadraticColumn {
+            col: 0,
+            i: 0,
+            j: 0,
+            q: [0.0; N],
+        }; MAX_QUADRATIC];
+        let mut quadratic_count = 0;
+        for (t, (i, j)) in [(3, (0, 0)), (4, (0, 1)), (5, (1, 1))] {
+            for col in 0..nz {
+                let q: [f64; N] = std::array::from_fn(|row| m[t][at(row, col)]);
+                if q.iter().any(|&v| v != 0.0) {
+                    if quadratic_count == MAX_QUADRATIC {
+                        return None;
+                    }
+                    quadratic[quadratic_count] = QuadraticColumn { col, i, j, q };
+                    quadratic_count += 1;
+                }
+            }
+        }
+        let x_cols = |t: usize| -> [[f64; N]; N] {
+            std::array::from_fn(|j| std::array::from_fn(|i| m[t][at(i, j)]))
+        };
+        let u_cols = |t: usize| -> [[f64; N]; 2] {
+            std::array::from_fn(|k| std::array::from_fn(|i| m[t][at(i, N + k)]))
+        };
+        Some(Self {
+            h,
+            f0: x_cols(0),
+            f0_u: u_cols(0),
+            d: [x_cols(1), x_cols(2)],
+            d_u: [u_cols(1), u_cols(2)],
+            quadratic,
+            quadratic_count,
+        })
+    }
+
+    /// Writes `∂x'/∂x = T_xx(λ)` into `f` (N × N) straight from the
+    /// table, each column finished in registers (quadratic terms
+    /// included) before it is stored.
+    #[inline(always)]
+    pub fn write_state_jacobian(&self, theta: &[f64], mut f: MatMut<'_, f64>) {
+        let (l0, l1) = (theta[0], theta[1]);
+        let quadratic = &self.quadratic[..self.quadratic_count];
+        for j in 0..N {
+            let (a, b, c) = (&self.f0[j], &self.d[0][j], &self.d[1][j]);
+            let mut col = [0.0; N];
+            for (o, ((&a, &b), &c)) in col.iter_mut().zip(a.iter().zip(b).zip(c)) {
+                *o = a + l0 * b + l1 * c;
+            }
+            for qc in quadratic {
+                if qc.col == j {
+                    let w = theta[qc.i] * theta[qc.j];
+                    for (o, &q) in col.iter_mut().zip(&qc.q) {
+                        *o += w * q;
+                    }
+                }
+            }
+            match f.as_mut().col_mut(j).try_as_col_major_mut() {
+                Some(dst) => dst.as_slice_mut().copy_from_slice(&col),
+                None => {
+                    for (i, &v) in col.iter().enumerate() {
+                        f[(i, j)] = v;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The map `x' = T_x(λ) [x; u]` and `∂x'/∂λ_p = ∂T_x/∂λ_p(λ) [x; u]`,
+    /// sharing the products: `x' = T₀ z + λ₁ D₁ z + λ₂ D₂ z + quadratic
+    /// terms`, `∂x'/∂λ_p = D_p z + ∂(quadratic terms)/∂λ_p`.
+    #[inline(always)]
+    pub fn map_and_param_jacobian(
+        &self,
+        x: &[f64; N],
+        u: &[f64],
+        theta: &[f64],
+    ) -> ([f64; N], [[f64; N]; 2]) {
+        let t0 = times_z(&self.f0, &self.f0_u, x, u);
+        let mut dz = [
+            times_z(&self.d[0], &self.d_u[0], x, u),
+            times_z(&self.d[1], &self.d_u[1], x, u),
+        ];
+        let mut next = [0.0; N];
+        for i in 0..N {
+            next[i] = t0[i] + theta[0] * dz[0][i] + theta[1] * dz[1][i];
+        }
+        for c in &self.quadratic[..self.quadratic_count] {
+            let z = if c.col < N { x[c.col] } else { u[c.col - N] };
+            let (w, wi, wj) = (theta[c.i] * theta[c.j] * z, theta[c.j] * z, theta[c.i] * z);
+            for r in 0..N {
+                next[r] += w * c.q[r];
+                // ∂(λ_i λ_j)/∂λ_p (twice λ_i when i = j).
+                dz[c.i][r] += wi * c.q[r];
+                dz[c.j][r] += wj * c.q[r];
+            }
+        }
+        (next, dz)
+    }
+}
+
+/// `[m, m_u] [x; u]`. A function, not a closure: a closure is not inlined
+/// into the caller's `#[target_feature]` copy and would run as baseline
+/// code.
+#[inline(always)]
+fn times_z<const N: usize>(
+    m: &[[f64; N]; N],
+    m_u: &[[f64; N]; 2],
+    x: &[f64; N],
+    u: &[f64],
+) -> [f64; N] {
+    let mut acc = mat_vec(m, x);
+    for (k, col) in m_u.iter().enumerate() {
+        for (a, &v) in acc.iter_mut().zip(col) {
+            *a += v * u[k];
+        }
+    }
+    acc
+}
