@@ -66,7 +66,7 @@ pub(crate) fn adapt_r<T: Scalar, const N: usize, const MM: usize>(
     alpha: f64,
     active: &[usize],
     residual: &[T; MM],
-    ha: &Cols<T, MM, N>,
+    ht: &Cols<T, N, MM>,
     p_post: &Cols<T, N, N>,
 ) {
     let ma = active.len();
@@ -74,7 +74,7 @@ pub(crate) fn adapt_r<T: Scalar, const N: usize, const MM: usize>(
     let mut tmp = [[T::zero(); N]; MM];
     for (a, t) in tmp.iter_mut().enumerate().take(ma) {
         for j in 0..N {
-            let c = ha[j][a];
+            let c = ht[a][j];
             for (x, &pv) in t.iter_mut().zip(&p_post[j]) {
                 *x += pv * c;
             }
@@ -86,7 +86,7 @@ pub(crate) fn adapt_r<T: Scalar, const N: usize, const MM: usize>(
         for (bi, &i) in active.iter().enumerate() {
             let mut hph = T::zero();
             for j in 0..N {
-                hph += ha[j][bi] * tmp[bk][j];
+                hph += ht[bi][j] * tmp[bk][j];
             }
             let add = residual[i] * residual[k] + hph;
             r[k][i] = a * r[k][i] + b * add;

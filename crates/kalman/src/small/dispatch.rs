@@ -14,6 +14,8 @@
 //! bits; a filter keeps its level for its life, so a restored checkpoint
 //! resumes bit for bit on the same machine.
 
+use super::kernels::Cols;
+use super::symmetrize::{as_f64, scalar_pairs};
 use crate::Scalar;
 
 /// The instruction-set level a fixed-size filter runs its step with.
@@ -73,12 +75,21 @@ impl SimdLevel {
     }
 }
 
-/// How the kernels form `a·b + c` (fused where the level has FMA), and the
-/// vector width in `f64` lanes the kernels block their loops for.
+/// How the kernels form `a·b + c` (fused where the level has FMA), the
+/// vector width in `f64` lanes the kernels block their loops for, and the
+/// kernels written with the level's intrinsics.
+///
+/// `Fused256` and `Fused512` are only used inside the step copies compiled
+/// for their features (`#[target_feature]`), which run only on a CPU that
+/// has them ([`SimdLevel`]): their intrinsic kernels rely on that.
 pub(crate) trait Madd {
     /// `f64` lanes of one vector register.
     const LANES: usize;
     fn madd<T: Scalar>(a: T, b: T, c: T) -> T;
+    /// `A ← (A + Aᵀ)/2` (`symmetrize.rs`).
+    fn symmetrize<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+        scalar_pairs(a, 0);
+    }
 }
 
 /// Separate multiply and add (baseline: no FMA instruction, SSE2).
@@ -102,6 +113,17 @@ impl Madd for Fused256 {
     fn madd<T: Scalar>(a: T, b: T, c: T) -> T {
         num_traits::Float::mul_add(a, b, c)
     }
+    #[inline(always)]
+    fn symmetrize<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(a) = as_f64(a) {
+            // SAFETY: this level runs only where AVX2 is present (trait
+            // docs).
+            unsafe { super::symmetrize::x86::symmetrize_avx2(a) };
+            return;
+        }
+        scalar_pairs(a, 0);
+    }
 }
 
 impl Madd for Fused512 {
@@ -109,5 +131,16 @@ impl Madd for Fused512 {
     #[inline(always)]
     fn madd<T: Scalar>(a: T, b: T, c: T) -> T {
         num_traits::Float::mul_add(a, b, c)
+    }
+    #[inline(always)]
+    fn symmetrize<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(a) = as_f64(a) {
+            // SAFETY: this level runs only where AVX-512 F is present
+            // (trait docs).
+            unsafe { super::symmetrize::x86::symmetrize_avx512(a) };
+            return;
+        }
+        scalar_pairs(a, 0);
     }
 }

@@ -77,7 +77,7 @@ impl<T: Scalar, const N: usize, const P: usize, const MM: usize> Workspace<T, N,
             residual: [T::zero(); MM],
             s_full: [[T::nan(); MM]; MM],
             upd_x: SmallUpdate::new(),
-            upd_theta: SmallUpdate::new(),
+            upd_theta: SmallUpdate::without_stats(),
         }
     }
 }
@@ -489,7 +489,7 @@ where
                 for a in 0..ma {
                     let mut hw = T::zero();
                     for k in 0..N {
-                        hw = K::madd(ws.upd_x.ha[k][a], ws.w_prior[c][k], hw);
+                        hw = K::madd(ws.upd_x.ht[a][k], ws.w_prior[c][k], hw);
                     }
                     let s = -hw;
                     for (x, &kv) in acc.iter_mut().zip(&ws.upd_x.k[a]) {
@@ -532,19 +532,21 @@ where
                 alpha,
                 &ws.upd_x.active[..stats.dof],
                 &ws.residual,
-                &ws.upd_x.ha,
+                &ws.upd_x.ht,
                 &ws.p_x_post,
             );
             if self.r_theta_shared {
                 self.r_theta = self.r_x;
             }
         }
-        std::mem::swap(&mut self.x, &mut ws.x_post);
-        std::mem::swap(&mut self.p_x, &mut ws.p_x_post);
-        std::mem::swap(&mut self.theta, &mut ws.theta_post);
-        std::mem::swap(&mut self.p_theta, &mut ws.p_theta_post);
+        // Copies, not swaps: the posteriors are scratch (a swap of an
+        // array is three copies).
+        self.x = ws.x_post;
+        self.p_x = ws.p_x_post;
+        self.theta = ws.theta_post;
+        self.p_theta = ws.p_theta_post;
         if recurrent {
-            std::mem::swap(&mut self.w, &mut ws.w_post);
+            self.w = ws.w_post;
         }
         ws.upd_x.scatter_s(&mut ws.s_full);
         self.step = step;

@@ -267,8 +267,9 @@ where
         match op {
             Op::Predict => {
                 self.predict_into_workspace::<K>(u, dt)?;
-                std::mem::swap(&mut self.x, &mut self.ws.x_prior);
-                std::mem::swap(&mut self.p, &mut self.ws.p_prior);
+                // Copies: the priors are scratch.
+                self.x = self.ws.x_prior;
+                self.p = self.ws.p_prior;
                 Ok(None)
             }
             Op::Update => {
@@ -382,12 +383,13 @@ where
                 alpha,
                 &ws.upd.active[..stats.dof],
                 &ws.residual,
-                &ws.upd.ha,
+                &ws.upd.ht,
                 &ws.p_post,
             );
         }
-        std::mem::swap(&mut self.x, &mut ws.x_post);
-        std::mem::swap(&mut self.p, &mut ws.p_post);
+        // Copies: the posteriors are scratch.
+        self.x = ws.x_post;
+        self.p = ws.p_post;
         ws.upd.scatter_s(&mut ws.s_full);
         self.step = step;
         Ok(report_with_repair(

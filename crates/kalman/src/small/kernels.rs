@@ -223,18 +223,5 @@ pub(crate) fn predict_covariance<K: Madd, T: Scalar, const N: usize>(
 ) {
     mul_nn::<K, T, N, N, N>(fp, f, p);
     mul_nt_add::<K, T, N, N, N>(out, q, fp, f);
-    symmetrize(out);
-}
-
-/// Replaces `a` by `(a + aᵀ)/2` (same arithmetic as the general path).
-#[inline(always)]
-pub(crate) fn symmetrize<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
-    let half = T::lit(0.5);
-    for j in 0..N {
-        for i in (j + 1)..N {
-            let s = (a[j][i] + a[i][j]) * half;
-            a[j][i] = s;
-            a[i][j] = s;
-        }
-    }
+    K::symmetrize(out);
 }

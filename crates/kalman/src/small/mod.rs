@@ -13,7 +13,10 @@
 //!   fixed trip counts and there is no per-call overhead of a general
 //!   matrix library (about 25 calls of 25–100 ns each at n = 16);
 //! - the Joseph update is applied as a rank-m correction (see
-//!   `update.rs`), O(n² m) instead of O(n³);
+//!   `update.rs`), O(n² m) instead of O(n³), and S as dot products of
+//!   contiguous vectors;
+//! - `(P + Pᵀ)/2` uses in-register block transposes for `f64`
+//!   (`symmetrize.rs`), the same bits as the scalar loop;
 //! - the step is compiled for AVX-512, for AVX2 + FMA and for the baseline
 //!   and the CPU's best is chosen at run time ([`SimdLevel`]), so a default
 //!   `cargo build --release` gets the vector units without target-cpu
@@ -33,6 +36,7 @@ mod dual;
 mod ekf;
 mod joint;
 mod kernels;
+mod symmetrize;
 mod update;
 
 pub use dispatch::SimdLevel;

@@ -25,7 +25,7 @@
 //! the dense evaluation.
 
 use super::dispatch::Madd;
-use super::kernels::{Cols, Init, axpy_columns, symmetrize};
+use super::kernels::{Cols, Init, axpy_columns};
 use crate::covariance::CovarianceUpdate;
 use crate::update::UpdateStats;
 use crate::{KalmanError, Result, Scalar};
@@ -39,8 +39,10 @@ pub(crate) struct SmallUpdate<T, const N: usize, const MM: usize> {
     pub used: usize,
     /// Innovation of the used components (first `used`).
     pub d: [T; MM],
-    /// Used rows of H (`used × N`, column-major in `MM`-row columns).
-    pub ha: Cols<T, MM, N>,
+    /// Used rows of H as columns: `ht[a]` is row `active[a]` of H (an
+    /// N-vector, first `used` columns), so that products with it run over
+    /// contiguous vectors.
+    pub ht: Cols<T, N, MM>,
     ra: Cols<T, MM, MM>,
     u: Cols<T, N, MM>,
     /// Innovation covariance of the used components.
@@ -49,6 +51,9 @@ pub(crate) struct SmallUpdate<T, const N: usize, const MM: usize> {
     /// Gain columns `K[:, a]` (first `used`).
     pub k: Cols<T, N, MM>,
     w: Cols<T, N, MM>,
+    /// Whether [`Self::update`] computes the NIS and ln det S (the dual
+    /// EKF's parameter filter does not report them).
+    stats: bool,
 }
 
 impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
@@ -57,13 +62,24 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
             active: [0; MM],
             used: 0,
             d: [T::zero(); MM],
-            ha: [[T::zero(); MM]; N],
+            ht: [[T::zero(); N]; MM],
             ra: [[T::zero(); MM]; MM],
             u: [[T::zero(); N]; MM],
             s: [[T::zero(); MM]; MM],
             l: [[T::zero(); MM]; MM],
             k: [[T::zero(); N]; MM],
             w: [[T::zero(); N]; MM],
+            stats: true,
+        }
+    }
+
+    /// An update whose statistics are not needed: [`Self::update`] then
+    /// returns zero NIS and ln det S (the divisions and the logarithm lie
+    /// on the step's critical path).
+    pub fn without_stats() -> Self {
+        Self {
+            stats: false,
+            ..Self::new()
         }
     }
 
@@ -142,9 +158,10 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
             });
         }
         // Gather the used rows of H and the used block of R.
-        for j in 0..N {
-            for a in 0..ma {
-                self.ha[j][a] = h[j][self.active[a]];
+        for a in 0..ma {
+            let row = self.active[a];
+            for j in 0..N {
+                self.ht[a][j] = h[j][row];
             }
         }
         for b in 0..ma {
@@ -155,21 +172,20 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
         // U = P Hᵀ, column a = Σ_j P[:, j] H[a, j].
         let one = T::one();
         axpy_columns::<K, T, N>(&mut self.u, Init::Zero, one, p_prior, N, ma, |j, a| {
-            self.ha[j][a]
+            self.ht[a][j]
         });
-        // S = H U + R (paper Eq. 23's bracket), symmetrised.
-        axpy_columns::<K, T, MM>(
-            &mut self.s,
-            Init::From(&self.ra),
-            one,
-            &self.ha,
-            N,
-            ma,
-            |j, b| self.u[b][j],
-        );
+        // S = H U + R (paper Eq. 23's bracket): the upper triangle as dot
+        // products of contiguous N-vectors, summed as a tree (independent
+        // of each other and short: the accumulation form's chains of N
+        // dependent additions per entry were the slowest part of the
+        // update), mirrored below, so S is symmetric by construction.
         for b in 0..ma {
-            for a in (b + 1)..ma {
-                let v = (self.s[b][a] + self.s[a][b]) * T::lit(0.5);
+            for a in 0..=b {
+                let mut prod = [T::zero(); N];
+                for ((p, &hv), &uv) in prod.iter_mut().zip(&self.ht[a]).zip(&self.u[b]) {
+                    *p = hv * uv;
+                }
+                let v = self.ra[b][a] + tree_sum(prod);
                 self.s[b][a] = v;
                 self.s[a][b] = v;
             }
@@ -269,23 +285,10 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
                 *x = K::madd(kv, da, *x);
             }
         }
-        // NIS = |L⁻¹ d|², ln det S = 2 Σ ln L_ii.
-        let mut z = [T::zero(); MM];
-        for i in 0..ma {
-            let mut acc = self.d[i];
-            for k in 0..i {
-                acc -= self.l[k][i] * z[k];
-            }
-            z[i] = acc / self.l[i][i];
-        }
-        let nis = z[..ma].iter().fold(T::zero(), |acc, &zi| acc + zi * zi);
-        // ln det S = 2 ln Π L_ii: one logarithm instead of m, unless the
-        // product leaves the normal range (then the sum of logarithms).
-        let prod = (0..ma).fold(T::one(), |acc, i| acc * self.l[i][i]);
-        let log_det_s = if prod.is_normal() {
-            prod.ln() * T::lit(2.0)
+        let (nis, log_det_s) = if self.stats {
+            self.nis_and_log_det(ma)
         } else {
-            (0..ma).fold(T::zero(), |acc, i| acc + self.l[i][i].ln()) * T::lit(2.0)
+            (T::zero(), T::zero())
         };
 
         // P⁺ = P⁻ − K Uᵀ: the standard form (paper Eq. 25), and the
@@ -308,12 +311,35 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
                 self.k[a][j]
             });
         }
-        symmetrize(p_post);
+        K::symmetrize(p_post);
         Ok(UpdateStats {
             dof: ma,
             nis,
             log_det_s,
         })
+    }
+
+    /// NIS = |L⁻¹ d|² and ln det S = 2 Σ ln L_ii from the factor of S.
+    #[inline(always)]
+    fn nis_and_log_det(&self, ma: usize) -> (T, T) {
+        let mut z = [T::zero(); MM];
+        for i in 0..ma {
+            let mut acc = self.d[i];
+            for k in 0..i {
+                acc -= self.l[k][i] * z[k];
+            }
+            z[i] = acc / self.l[i][i];
+        }
+        let nis = z[..ma].iter().fold(T::zero(), |acc, &zi| acc + zi * zi);
+        // ln det S = 2 ln Π L_ii: one logarithm instead of m, unless the
+        // product leaves the normal range (then the sum of logarithms).
+        let prod = (0..ma).fold(T::one(), |acc, i| acc * self.l[i][i]);
+        let log_det_s = if prod.is_normal() {
+            prod.ln() * T::lit(2.0)
+        } else {
+            (0..ma).fold(T::zero(), |acc, i| acc + self.l[i][i].ln()) * T::lit(2.0)
+        };
+        (nis, log_det_s)
     }
 
     /// Scatters the used block of S into a full `MM × MM` matrix, NaN
@@ -330,4 +356,22 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
             }
         }
     }
+}
+
+/// `Σ v` as a balanced tree (pairs of halves), in a fixed order: the
+/// halvings vectorise, and the dependent chain is log₂ N additions long.
+#[inline(always)]
+fn tree_sum<T: Scalar, const N: usize>(mut v: [T; N]) -> T {
+    let mut len = N;
+    while len > 1 {
+        // Fold the upper part onto the lower one; an odd middle element
+        // stays where it is.
+        let keep = len.div_ceil(2);
+        for i in 0..len / 2 {
+            let upper = v[i + keep];
+            v[i] += upper;
+        }
+        len = keep;
+    }
+    if N == 0 { T::zero() } else { v[0] }
 }
