@@ -15,7 +15,7 @@
 //! resumes bit for bit on the same machine.
 
 use super::kernels::Cols;
-use super::symmetrize::{as_f64, scalar_pairs};
+use super::symmetrize::{as_f64, mirror_pairs, scalar_pairs};
 use crate::Scalar;
 
 /// The instruction-set level a fixed-size filter runs its step with.
@@ -90,6 +90,10 @@ pub(crate) trait Madd {
     fn symmetrize<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
         scalar_pairs(a, 0);
     }
+    /// The upper triangle of `A` copied onto the lower one.
+    fn mirror_upper<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+        mirror_pairs(a, 0);
+    }
 }
 
 /// Separate multiply and add (baseline: no FMA instruction, SSE2).
@@ -124,6 +128,16 @@ impl Madd for Fused256 {
         }
         scalar_pairs(a, 0);
     }
+    #[inline(always)]
+    fn mirror_upper<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(a) = as_f64(a) {
+            // SAFETY: as for `symmetrize`.
+            unsafe { super::symmetrize::x86_mirror4::mirror_avx2(a) };
+            return;
+        }
+        mirror_pairs(a, 0);
+    }
 }
 
 impl Madd for Fused512 {
@@ -142,5 +156,15 @@ impl Madd for Fused512 {
             return;
         }
         scalar_pairs(a, 0);
+    }
+    #[inline(always)]
+    fn mirror_upper<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(a) = as_f64(a) {
+            // SAFETY: as for `symmetrize`.
+            unsafe { super::symmetrize::x86::mirror_avx512(a) };
+            return;
+        }
+        mirror_pairs(a, 0);
     }
 }

@@ -188,6 +188,105 @@ pub(crate) fn axpy_columns<K: Madd, T: Scalar, const R: usize>(
     }
 }
 
+/// Rows `r0 .. r0 + CH` of a column (a function, not a closure: closures
+/// are not compiled with the step's target features).
+#[inline(always)]
+fn rows_chunk<T: Scalar, const N: usize, const CH: usize>(c: &[T; N], r0: usize) -> [T; CH] {
+    let mut v = [T::zero(); CH];
+    v.copy_from_slice(&c[r0..r0 + CH]);
+    v
+}
+
+/// One block of [`axpy_upper`]: rows `r0 .. r0 + CH` of the output
+/// columns `j0 .. j0 + BL`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn chunk_block<K: Madd, T: Scalar, const N: usize, const CH: usize, const BL: usize>(
+    out: &mut [[T; N]],
+    r0: usize,
+    j0: usize,
+    init: Init<'_, T, N>,
+    alpha: T,
+    a: &[[T; N]],
+    kn: usize,
+    coef: &impl Fn(usize, usize) -> T,
+) {
+    let mut acc = [[T::zero(); CH]; BL];
+    for t in 0..BL {
+        match init {
+            Init::Zero => {}
+            Init::From(c) => acc[t] = rows_chunk(&c[j0 + t], r0),
+            Init::InPlace => acc[t] = rows_chunk(&out[j0 + t], r0),
+        }
+    }
+    for k in 0..kn {
+        let ak = rows_chunk::<T, N, CH>(&a[k], r0);
+        for t in 0..BL {
+            let s = alpha * coef(k, j0 + t);
+            for i in 0..CH {
+                acc[t][i] = K::madd(ak[i], s, acc[t][i]);
+            }
+        }
+    }
+    for t in 0..BL {
+        out[j0 + t][r0..r0 + CH].copy_from_slice(&acc[t]);
+    }
+}
+
+#[inline(always)]
+fn upper_chunks<K: Madd, T: Scalar, const N: usize, const CH: usize>(
+    out: &mut Cols<T, N, N>,
+    init: Init<'_, T, N>,
+    alpha: T,
+    a: &[[T; N]],
+    kn: usize,
+    coef: &impl Fn(usize, usize) -> T,
+) {
+    for r0 in (0..N).step_by(CH) {
+        // Rows r0 .. r0 + CH hold upper-triangle entries in columns ≥ r0.
+        let mut j = r0;
+        while j + 8 <= N {
+            chunk_block::<K, T, N, CH, 8>(out, r0, j, init, alpha, a, kn, coef);
+            j += 8;
+        }
+        while j + 4 <= N {
+            chunk_block::<K, T, N, CH, 4>(out, r0, j, init, alpha, a, kn, coef);
+            j += 4;
+        }
+        while j < N {
+            chunk_block::<K, T, N, CH, 1>(out, r0, j, init, alpha, a, kn, coef);
+            j += 1;
+        }
+    }
+}
+
+/// Whether [`axpy_upper`] can run for size `N` at level `K` (the rows
+/// split into whole vector chunks).
+#[inline(always)]
+pub(crate) const fn upper_fits<K: Madd, const N: usize>() -> bool {
+    N.is_multiple_of(K::LANES)
+}
+
+/// [`axpy_columns`] on a square output that is symmetric, computing only
+/// the row chunks (one vector of `K::LANES` rows) that hold entries on or
+/// above the diagonal: about a quarter less work at n = 16. The caller
+/// finishes with [`Madd::mirror_upper`]. Only where [`upper_fits`].
+#[inline(always)]
+pub(crate) fn axpy_upper<K: Madd, T: Scalar, const N: usize>(
+    out: &mut Cols<T, N, N>,
+    init: Init<'_, T, N>,
+    alpha: T,
+    a: &[[T; N]],
+    kn: usize,
+    coef: impl Fn(usize, usize) -> T,
+) {
+    match K::LANES {
+        8 => upper_chunks::<K, T, N, 8>(out, init, alpha, a, kn, &coef),
+        4 => upper_chunks::<K, T, N, 4>(out, init, alpha, a, kn, &coef),
+        _ => upper_chunks::<K, T, N, 2>(out, init, alpha, a, kn, &coef),
+    }
+}
+
 /// `out = a · b` (`a`: R × I, `b`: I × C).
 #[inline(always)]
 pub(crate) fn mul_nn<K: Madd, T: Scalar, const R: usize, const I: usize, const C: usize>(
@@ -222,6 +321,86 @@ pub(crate) fn predict_covariance<K: Madd, T: Scalar, const N: usize>(
     out: &mut Cols<T, N, N>,
 ) {
     mul_nn::<K, T, N, N, N>(fp, f, p);
-    mul_nt_add::<K, T, N, N, N>(out, q, fp, f);
-    K::symmetrize(out);
+    if upper_fits::<K, N>() {
+        // The result is symmetric: its upper triangle, mirrored.
+        axpy_upper::<K, T, N>(out, Init::From(q), T::one(), fp, N, |k, j| f[k][j]);
+        K::mirror_upper(out);
+    } else {
+        mul_nt_add::<K, T, N, N, N>(out, q, fp, f);
+        K::symmetrize(out);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::dispatch::{Fused256, Fused512, Plain};
+    use super::*;
+
+    fn matrix<const N: usize>(seed: u64) -> Cols<f64, N, N> {
+        let mut s = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
+        std::array::from_fn(|_| {
+            std::array::from_fn(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+        })
+    }
+
+    /// `F P Fᵀ + Q` by the upper-triangle path against the full product:
+    /// the upper triangle bit for bit (the same sums in the same order),
+    /// the lower one its mirror image (sizes that do not split into
+    /// vector chunks: the symmetrised full product).
+    fn upper_path_is_the_full_product<K: Madd, const N: usize>() {
+        let (f, q) = (matrix::<N>(1), matrix::<N>(2));
+        let mut p = matrix::<N>(3);
+        symmetrize_plain(&mut p);
+        let (mut fp, mut out) = (zeros::<f64, N, N>(), zeros::<f64, N, N>());
+        predict_covariance::<K, f64, N>(&f, &p, &q, &mut fp, &mut out);
+        let mut full = zeros::<f64, N, N>();
+        mul_nt_add::<K, f64, N, N, N>(&mut full, &q, &fp, &f);
+        if !upper_fits::<K, N>() {
+            // The fallback: the full product, symmetrised.
+            symmetrize_plain(&mut full);
+        }
+        for j in 0..N {
+            for i in 0..=j {
+                assert_eq!(
+                    out[j][i].to_bits(),
+                    full[j][i].to_bits(),
+                    "({i}, {j}), n = {N}"
+                );
+                assert_eq!(
+                    out[i][j].to_bits(),
+                    out[j][i].to_bits(),
+                    "mirror ({j}, {i})"
+                );
+            }
+        }
+    }
+
+    fn symmetrize_plain<const N: usize>(a: &mut Cols<f64, N, N>) {
+        super::super::symmetrize::scalar_pairs(a, 0);
+    }
+
+    #[test]
+    fn the_covariance_prediction_is_the_full_product_on_every_level() {
+        upper_path_is_the_full_product::<Plain, 16>();
+        upper_path_is_the_full_product::<Plain, 6>();
+        upper_path_is_the_full_product::<Plain, 5>();
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                upper_path_is_the_full_product::<Fused256, 16>();
+                upper_path_is_the_full_product::<Fused256, 12>();
+                upper_path_is_the_full_product::<Fused256, 18>();
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                upper_path_is_the_full_product::<Fused512, 16>();
+                upper_path_is_the_full_product::<Fused512, 24>();
+                upper_path_is_the_full_product::<Fused512, 18>();
+            }
+        }
+    }
 }

@@ -32,6 +32,17 @@ pub(crate) fn scalar_pairs<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>, fro
     }
 }
 
+/// Copies the upper triangle onto the lower one (`a[j][i] = a[i][j]` for
+/// i > j) for the rows `i ≥ from`.
+#[inline(always)]
+pub(crate) fn mirror_pairs<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>, from: usize) {
+    for i in from..N {
+        for j in 0..i {
+            a[j][i] = a[i][j];
+        }
+    }
+}
+
 /// The array as `f64`, when `T` is `f64`.
 #[inline(always)]
 pub(crate) fn as_f64<T: Scalar, const N: usize>(
@@ -49,7 +60,7 @@ pub(crate) fn as_f64<T: Scalar, const N: usize>(
 pub(crate) mod x86 {
     use std::arch::x86_64::*;
 
-    use super::scalar_pairs;
+    use super::{mirror_pairs, scalar_pairs};
     use crate::small::kernels::Cols;
 
     /// Transposes the 8 × 8 block whose columns are `r` (entry k of `r[c]`
@@ -146,10 +157,32 @@ pub(crate) mod x86 {
         scalar_pairs(a, 8 * nb);
     }
 
+    /// The upper triangle copied onto the lower one, in 8 × 8 blocks.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    pub(crate) fn mirror_avx512<const N: usize>(a: &mut Cols<f64, N, N>) {
+        let nb = N / 8;
+        for bj in 0..nb {
+            // Diagonal block: column c takes rows below c from the
+            // transpose.
+            let b = load8(a, bj, bj);
+            let bt = transpose8(b);
+            let mut s = b;
+            for c in 0..8 {
+                s[c] = _mm512_mask_blend_pd(((0xffu16 << (c + 1)) & 0xff) as u8, b[c], bt[c]);
+            }
+            store8(a, bj, bj, s);
+            for bi in (bj + 1)..nb {
+                store8(a, bi, bj, transpose8(load8(a, bj, bi)));
+            }
+        }
+        mirror_pairs(a, 8 * nb);
+    }
+
     /// Transposes the 4 × 4 block whose columns are `r`.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn transpose4(r: [__m256d; 4]) -> [__m256d; 4] {
+    pub(super) fn transpose4(r: [__m256d; 4]) -> [__m256d; 4] {
         let t0 = _mm256_unpacklo_pd(r[0], r[1]);
         let t1 = _mm256_unpackhi_pd(r[0], r[1]);
         let t2 = _mm256_unpacklo_pd(r[2], r[3]);
@@ -165,7 +198,7 @@ pub(crate) mod x86 {
     /// The 4 × 4 block at rows 4 bi.., columns 4 bj...
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn load4<const N: usize>(a: &Cols<f64, N, N>, bi: usize, bj: usize) -> [__m256d; 4] {
+    pub(super) fn load4<const N: usize>(a: &Cols<f64, N, N>, bi: usize, bj: usize) -> [__m256d; 4] {
         let mut v = [_mm256_setzero_pd(); 4];
         for (c, v) in v.iter_mut().enumerate() {
             let col = &a[4 * bj + c][4 * bi..4 * bi + 4];
@@ -177,7 +210,12 @@ pub(crate) mod x86 {
 
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn store4<const N: usize>(a: &mut Cols<f64, N, N>, bi: usize, bj: usize, v: [__m256d; 4]) {
+    pub(super) fn store4<const N: usize>(
+        a: &mut Cols<f64, N, N>,
+        bi: usize,
+        bj: usize,
+        v: [__m256d; 4],
+    ) {
         for (c, v) in v.into_iter().enumerate() {
             let col = &mut a[4 * bj + c][4 * bi..4 * bi + 4];
             // SAFETY: `col` holds 4 f64 (the slice is bounds-checked).
@@ -274,6 +312,43 @@ mod tests {
         }
     }
 
+    fn check_mirror<const N: usize>() {
+        let a = matrix::<N>(7);
+        let want: Cols<f64, N, N> =
+            std::array::from_fn(|j| std::array::from_fn(|i| if i > j { a[i][j] } else { a[j][i] }));
+        let mut s = a;
+        mirror_pairs(&mut s, 0);
+        assert_eq!(s, want, "scalar mirror, n = {N}");
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let mut v = a;
+                // SAFETY: AVX2 detected.
+                unsafe { x86_mirror4::mirror_avx2(&mut v) };
+                assert_eq!(v, want, "AVX2 mirror, n = {N}");
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                let mut v = a;
+                // SAFETY: AVX-512 F detected.
+                unsafe { x86::mirror_avx512(&mut v) };
+                assert_eq!(v, want, "AVX-512 mirror, n = {N}");
+            }
+        }
+    }
+
+    #[test]
+    fn every_level_mirrors_the_upper_triangle() {
+        check_mirror::<1>();
+        check_mirror::<3>();
+        check_mirror::<4>();
+        check_mirror::<7>();
+        check_mirror::<8>();
+        check_mirror::<12>();
+        check_mirror::<16>();
+        check_mirror::<18>();
+        check_mirror::<27>();
+    }
+
     #[test]
     fn every_level_is_the_definition_bit_for_bit() {
         // Whole blocks, tails of every length, smaller than one block.
@@ -292,5 +367,37 @@ mod tests {
         check::<20>();
         check::<24>();
         check::<27>();
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod x86_mirror4 {
+    use std::arch::x86_64::*;
+
+    use super::mirror_pairs;
+    use super::x86::{load4, store4, transpose4};
+    use crate::small::kernels::Cols;
+
+    /// The upper triangle copied onto the lower one, in 4 × 4 blocks.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub(crate) fn mirror_avx2<const N: usize>(a: &mut Cols<f64, N, N>) {
+        let nb = N / 4;
+        for bj in 0..nb {
+            let b = load4(a, bj, bj);
+            let bt = transpose4(b);
+            // Column c takes rows below c from the transpose.
+            let s = [
+                _mm256_blend_pd::<0b1110>(b[0], bt[0]),
+                _mm256_blend_pd::<0b1100>(b[1], bt[1]),
+                _mm256_blend_pd::<0b1000>(b[2], bt[2]),
+                b[3],
+            ];
+            store4(a, bj, bj, s);
+            for bi in (bj + 1)..nb {
+                store4(a, bi, bj, transpose4(load4(a, bj, bi)));
+            }
+        }
+        mirror_pairs(a, 4 * nb);
     }
 }

@@ -25,7 +25,7 @@
 //! the dense evaluation.
 
 use super::dispatch::Madd;
-use super::kernels::{Cols, Init, axpy_columns};
+use super::kernels::{Cols, Init, axpy_columns, axpy_upper, upper_fits};
 use crate::covariance::CovarianceUpdate;
 use crate::update::UpdateStats;
 use crate::{KalmanError, Result, Scalar};
@@ -292,10 +292,19 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
         };
 
         // P⁺ = P⁻ − K Uᵀ: the standard form (paper Eq. 25), and the
-        // first part of the Joseph form.
-        axpy_columns::<K, T, N>(p_post, Init::From(p_prior), -one, &self.k, ma, N, |a, j| {
-            self.u[a][j]
-        });
+        // first part of the Joseph form. Both forms are symmetric, so
+        // where the size splits into vector chunks only the upper
+        // triangle is formed and then mirrored (`kernels::axpy_upper`).
+        let upper = upper_fits::<K, N>();
+        if upper {
+            axpy_upper::<K, T, N>(p_post, Init::From(p_prior), -one, &self.k, ma, |a, j| {
+                self.u[a][j]
+            });
+        } else {
+            axpy_columns::<K, T, N>(p_post, Init::From(p_prior), -one, &self.k, ma, N, |a, j| {
+                self.u[a][j]
+            });
+        }
         if form == CovarianceUpdate::Joseph {
             // W = T Hᵀ − K R = U − K S (module docs), then P⁺ −= W Kᵀ.
             axpy_columns::<K, T, N>(
@@ -307,11 +316,21 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
                 ma,
                 |b, a| self.s[a][b],
             );
-            axpy_columns::<K, T, N>(p_post, Init::InPlace, -one, &self.w, ma, N, |a, j| {
-                self.k[a][j]
-            });
+            if upper {
+                axpy_upper::<K, T, N>(p_post, Init::InPlace, -one, &self.w, ma, |a, j| {
+                    self.k[a][j]
+                });
+            } else {
+                axpy_columns::<K, T, N>(p_post, Init::InPlace, -one, &self.w, ma, N, |a, j| {
+                    self.k[a][j]
+                });
+            }
         }
-        K::symmetrize(p_post);
+        if upper {
+            K::mirror_upper(p_post);
+        } else {
+            K::symmetrize(p_post);
+        }
         Ok(UpdateStats {
             dof: ma,
             nis,
