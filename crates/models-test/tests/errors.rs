@@ -998,3 +998,53 @@ fn cv_filter_with_window(length: usize) -> Ekf<f64, ConstantVelocity> {
     )
     .unwrap()
 }
+
+/// Both corrections fail in the same step: every dual filter, general and
+/// fixed-size on each SIMD level, reports the state correction's error,
+/// which comes first in the equations, and nothing changes. (A step
+/// reordered for speed must keep this order.)
+#[test]
+fn when_both_corrections_fail_the_state_correction_is_reported() {
+    use kalman::small::{SimdLevel, SmallDualEkf};
+    let data = msd2_data(40);
+    let config = msd2_dual_config();
+    let mut general = DualEkf::new(msd2(), config.clone()).unwrap();
+    for (u, y) in &data[..30] {
+        general.step(u, 1e-3, y).unwrap();
+    }
+    let mut c = general.checkpoint();
+    c.p_x.data = vec![-5e-7, 0.0, 0.0, 1e-4];
+    c.p_theta.data = vec![-1e6, 0.0, 0.0, 0.1];
+    let want = KalmanError::NotPositiveDefinite {
+        what: "innovation covariance",
+        step: 31,
+        component: 1,
+    };
+    let (u, y) = data[30];
+    general.restore(&c).unwrap();
+    assert_eq!(general.step(&u, 1e-3, &y).unwrap_err(), want);
+    for level in [SimdLevel::Baseline, SimdLevel::Avx2Fma, SimdLevel::Avx512] {
+        if !level.is_supported() {
+            continue;
+        }
+        let mut small = SmallDualEkf::<f64, _, _, 2, 2, 2>::new(msd2(), config.clone())
+            .unwrap()
+            .with_simd_level(level)
+            .unwrap();
+        small.restore(&c).unwrap();
+        let before = serde_json::to_string(&small.checkpoint()).unwrap();
+        assert_eq!(small.step(&u, 1e-3, &y).unwrap_err(), want, "{level:?}");
+        assert_eq!(serde_json::to_string(&small.checkpoint()).unwrap(), before);
+        // The parameter correction alone failing is still reported.
+        let mut only_theta = c.clone();
+        only_theta.p_x.data = vec![1e-4, 0.0, 0.0, 1e-4];
+        small.restore(&only_theta).unwrap();
+        assert!(matches!(
+            small.step(&u, 1e-3, &[f64::NAN, y[1]]).unwrap_err(),
+            KalmanError::NotPositiveDefinite {
+                what: "parameter innovation covariance",
+                ..
+            }
+        ));
+    }
+}
