@@ -101,7 +101,8 @@ fn main() -> Result<(), Box<dyn Error>> {
     .with_param_jacobian(mode)
     .with_bounds(Bounds::new(vec![0.01; 2], vec![1.0; 2])?);
 
-    let fast_model = FastConicityModel::<N>::new(&model, Discretisation::Rk4)?;
+    // As the estimator builds it: tabulated for the sample period.
+    let fast_model = FastConicityModel::<N>::new(&model, Discretisation::Rk4)?.with_step(dt)?;
     let mut fast = Box::new(SmallDualEkf::<f64, _, _, N, 2, 4>::with_parameter_process(
         fast_model.clone(),
         RailParameterProcess::Constant,
