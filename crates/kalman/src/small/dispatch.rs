@@ -15,7 +15,9 @@
 //! resumes bit for bit on the same machine.
 
 use super::kernels::Cols;
-use super::symmetrize::{as_f64, mirror_pairs, scalar_pairs};
+#[cfg(target_arch = "x86_64")]
+use super::symmetrize::as_f64;
+use super::symmetrize::{mirror_pairs, scalar_pairs};
 use crate::Scalar;
 
 /// The instruction-set level a fixed-size filter runs its step with.

@@ -43,7 +43,8 @@ pub(crate) fn mirror_pairs<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>, fro
     }
 }
 
-/// The array as `f64`, when `T` is `f64`.
+/// The array as `f64`, when `T` is `f64` (for the x86 kernels).
+#[cfg(target_arch = "x86_64")]
 #[inline(always)]
 pub(crate) fn as_f64<T: Scalar, const N: usize>(
     a: &mut Cols<T, N, N>,
