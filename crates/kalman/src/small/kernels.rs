@@ -117,37 +117,6 @@ const fn block_columns(rows: usize, lanes: usize) -> usize {
     }
 }
 
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn columns_block<K: Madd, T: Scalar, const R: usize, const BL: usize>(
-    out: &mut [[T; R]],
-    j0: usize,
-    init: Init<'_, T, R>,
-    alpha: T,
-    a: &[[T; R]],
-    kn: usize,
-    coef: &impl Fn(usize, usize) -> T,
-) {
-    let mut acc = [[T::zero(); R]; BL];
-    for t in 0..BL {
-        match init {
-            Init::Zero => {}
-            Init::From(c) => acc[t] = c[j0 + t],
-            Init::InPlace => acc[t] = out[j0 + t],
-        }
-    }
-    for k in 0..kn {
-        let ak = &a[k];
-        for t in 0..BL {
-            let s = alpha * coef(k, j0 + t);
-            for i in 0..R {
-                acc[t][i] = K::madd(ak[i], s, acc[t][i]);
-            }
-        }
-    }
-    out[j0..j0 + BL].copy_from_slice(&acc);
-}
-
 /// `out[:, j] = init[:, j] + α Σ_{k < kn} a[:, k] · coef(k, j)` for the
 /// first `cn` columns: every product of the filters in axpy form, with the
 /// output columns blocked so that several independent accumulators are in
@@ -166,24 +135,24 @@ pub(crate) fn axpy_columns<K: Madd, T: Scalar, const R: usize>(
     let mut j = 0;
     if bl >= 8 {
         while j + 8 <= cn {
-            columns_block::<K, T, R, 8>(out, j, init, alpha, a, kn, &coef);
+            chunk_block::<K, T, R, R, 8>(out, 0, j, init, alpha, a, kn, &coef);
             j += 8;
         }
     }
     if bl >= 4 {
         while j + 4 <= cn {
-            columns_block::<K, T, R, 4>(out, j, init, alpha, a, kn, &coef);
+            chunk_block::<K, T, R, R, 4>(out, 0, j, init, alpha, a, kn, &coef);
             j += 4;
         }
     }
     if bl >= 2 {
         while j + 2 <= cn {
-            columns_block::<K, T, R, 2>(out, j, init, alpha, a, kn, &coef);
+            chunk_block::<K, T, R, R, 2>(out, 0, j, init, alpha, a, kn, &coef);
             j += 2;
         }
     }
     while j < cn {
-        columns_block::<K, T, R, 1>(out, j, init, alpha, a, kn, &coef);
+        chunk_block::<K, T, R, R, 1>(out, 0, j, init, alpha, a, kn, &coef);
         j += 1;
     }
 }
@@ -197,8 +166,9 @@ fn rows_chunk<T: Scalar, const N: usize, const CH: usize>(c: &[T; N], r0: usize)
     v
 }
 
-/// One block of [`axpy_upper`]: rows `r0 .. r0 + CH` of the output
-/// columns `j0 .. j0 + BL`.
+/// One block of the products: rows `r0 .. r0 + CH` of the output columns
+/// `j0 .. j0 + BL` (whole columns for [`axpy_columns`], `CH = N` and
+/// `r0 = 0`; one vector of rows for [`axpy_upper`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn chunk_block<K: Madd, T: Scalar, const N: usize, const CH: usize, const BL: usize>(
@@ -334,19 +304,8 @@ pub(crate) fn predict_covariance<K: Madd, T: Scalar, const N: usize>(
 #[cfg(test)]
 mod tests {
     use super::super::dispatch::{Fused256, Fused512, Plain};
+    use super::super::symmetrize::tests::matrix;
     use super::*;
-
-    fn matrix<const N: usize>(seed: u64) -> Cols<f64, N, N> {
-        let mut s = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
-        std::array::from_fn(|_| {
-            std::array::from_fn(|_| {
-                s ^= s << 13;
-                s ^= s >> 7;
-                s ^= s << 17;
-                (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-            })
-        })
-    }
 
     /// `F P Fᵀ + Q` by the upper-triangle path against the full product:
     /// the upper triangle bit for bit (the same sums in the same order),

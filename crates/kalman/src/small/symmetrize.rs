@@ -262,11 +262,12 @@ pub(crate) mod x86 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    /// A matrix with distinct, sign-mixed entries of varied exponent.
-    fn matrix<const N: usize>(seed: u64) -> Cols<f64, N, N> {
+    /// A matrix with distinct, sign-mixed entries of varied exponent (also
+    /// for the kernels' tests).
+    pub(crate) fn matrix<const N: usize>(seed: u64) -> Cols<f64, N, N> {
         let mut s = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
         std::array::from_fn(|_| {
             std::array::from_fn(|_| {
