@@ -392,5 +392,8 @@ fn tree_sum<T: Scalar, const N: usize>(mut v: [T; N]) -> T {
         }
         len = keep;
     }
-    if N == 0 { T::zero() } else { v[0] }
+    match v.first() {
+        Some(&x) => x,
+        None => T::zero(),
+    }
 }
