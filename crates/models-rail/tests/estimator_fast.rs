@@ -281,7 +281,6 @@ fn dual_checks<const N: usize>(alignment: AlignmentModel, run: &[([f64; 4], [f64
         (ParamJacobianMode::Static, NoiseAdaptation::Fixed, true),
         (ParamJacobianMode::Recurrent, NoiseAdaptation::Fixed, true),
     ] {
-        let fast_model = || fast_model::<N>(alignment, tabulated);
         let config = dual_config(N, mode, adaptation);
         let general = || {
             DualEkf::with_parameter_process(
@@ -303,7 +302,7 @@ fn dual_checks<const N: usize>(alignment: AlignmentModel, run: &[([f64; 4], [f64
             },
             |c| {
                 let mut f = SmallDualEkf::<f64, _, _, N, 2, 4>::with_parameter_process(
-                    fast_model(),
+                    fast_model::<N>(alignment, tabulated),
                     RailParameterProcess::Constant,
                     config.clone(),
                 )
