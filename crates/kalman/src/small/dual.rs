@@ -21,6 +21,7 @@ use crate::model::{
     ConstantParameters, MeasurementJacobian, MeasurementParamJacobian, ParameterProcessJacobian,
     ProcessJacobian, ProcessParamJacobian,
 };
+use crate::update::UpdateStats;
 use crate::{KalmanError, Result, Scalar};
 
 #[derive(Debug, Clone)]
@@ -79,6 +80,80 @@ impl<T: Scalar, const N: usize, const P: usize, const MM: usize> Workspace<T, N,
             upd_x: SmallUpdate::new(),
             upd_theta: SmallUpdate::without_stats(),
         }
+    }
+}
+
+impl<T: Scalar, const N: usize, const P: usize, const MM: usize> Workspace<T, N, P, MM> {
+    /// The state correction (Eqs. 23–25) and the parameter correction
+    /// (Eqs. 26–28, 31, with `H_θ = H_x W⁻ + ∂h/∂θ`) for the first `ma`
+    /// used components. Neither needs anything of the other (both start
+    /// from the priors and share the innovation), so they run phase by
+    /// phase side by side: each phase is a short chain of dependent
+    /// operations (the 4 × 4 Cholesky factor, the substitutions), and the
+    /// two chains overlap in the CPU instead of following each other.
+    /// Errors come in the order of running the two one after the other:
+    /// the state's first, then `∂h/∂θ`'s, then the parameters'.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn corrections<K: Madd, M: MeasurementParamJacobian<T>>(
+        &mut self,
+        ma: usize,
+        model: &M,
+        r_x: &Cols<T, MM, MM>,
+        r_theta: &Cols<T, MM, MM>,
+        form: CovarianceUpdate,
+        frozen: Option<&[bool; P]>,
+        step: u64,
+    ) -> Result<UpdateStats<T>> {
+        debug_assert_eq!(self.upd_theta.used, ma);
+        let (ux, ut) = (&mut self.upd_x, &mut self.upd_theta);
+        ux.innovation_covariance::<K>(ma, &self.p_x_prior, &self.h, r_x)?;
+        ux.factor(ma, "innovation covariance", step)?;
+
+        kernels::fill_zero(&mut self.h_theta);
+        model.dh_dtheta(
+            &self.x_prior,
+            &self.theta_prior,
+            kernels::view_mut(&mut self.h_theta),
+        )?;
+        let w_prior = &self.w_prior;
+        kernels::axpy_columns::<K, T, MM>(
+            &mut self.h_theta,
+            Init::InPlace,
+            T::one(),
+            &self.h,
+            N,
+            P,
+            |k, c| w_prior[c][k],
+        );
+        if let Some(index) = kernels::first_bad_row(&self.h_theta) {
+            return Err(KalmanError::NonFinite {
+                what: "parameter measurement Jacobian",
+                index,
+            });
+        }
+        ut.innovation_covariance::<K>(ma, &self.p_theta_prior, &self.h_theta, r_theta)?;
+        ut.factor(ma, "parameter innovation covariance", step)?;
+
+        let form_x = ux.gain::<K>(ma, form, None);
+        let form_theta = ut.gain::<K>(ma, form, frozen);
+        let stats = ux.posterior::<K>(
+            ma,
+            &self.x_prior,
+            &self.p_x_prior,
+            form_x,
+            &mut self.x_post,
+            &mut self.p_x_post,
+        );
+        ut.posterior::<K>(
+            ma,
+            &self.theta_prior,
+            &self.p_theta_prior,
+            form_theta,
+            &mut self.theta_post,
+            &mut self.p_theta_post,
+        );
+        Ok(stats)
     }
 }
 
@@ -427,55 +502,18 @@ where
         ws.upd_x.select(&ws.innovation);
         ws.upd_theta.select(&ws.innovation);
 
-        // State correction (Eqs. 23–25).
-        let stats = ws.upd_x.update::<K>(
-            "innovation covariance",
-            step,
-            &ws.x_prior,
-            &ws.p_x_prior,
-            &ws.h,
-            &self.r_x,
-            self.covariance_update,
-            None,
-            &mut ws.x_post,
-            &mut ws.p_x_post,
-        )?;
-
-        // Parameter correction (Eqs. 26–28, 31): H_θ = H_x W⁻ + ∂h/∂θ.
-        kernels::fill_zero(&mut ws.h_theta);
-        self.model.dh_dtheta(
-            &ws.x_prior,
-            &ws.theta_prior,
-            kernels::view_mut(&mut ws.h_theta),
-        )?;
-        let w_prior = &ws.w_prior;
-        kernels::axpy_columns::<K, T, MM>(
-            &mut ws.h_theta,
-            Init::InPlace,
-            T::one(),
-            &ws.h,
-            N,
-            P,
-            |k, c| w_prior[c][k],
-        );
-        if let Some(index) = kernels::first_bad_row(&ws.h_theta) {
-            return Err(KalmanError::NonFinite {
-                what: "parameter measurement Jacobian",
-                index,
-            });
-        }
-        ws.upd_theta.update::<K>(
-            "parameter innovation covariance",
-            step,
-            &ws.theta_prior,
-            &ws.p_theta_prior,
-            &ws.h_theta,
-            &self.r_theta,
-            self.covariance_update,
-            self.any_frozen.then_some(&self.frozen_params),
-            &mut ws.theta_post,
-            &mut ws.p_theta_post,
-        )?;
+        // Both corrections (Eqs. 23–28, 31), side by side.
+        let frozen = self.any_frozen.then_some(&self.frozen_params);
+        let (r_x, r_theta, form) = (&self.r_x, &self.r_theta, self.covariance_update);
+        let used = ws.upd_x.used;
+        let stats = if used == MM {
+            // Every component used (the common case): the count is a
+            // compile-time constant and the short loops over components
+            // unroll.
+            ws.corrections::<K, M>(MM, &self.model, r_x, r_theta, form, frozen, step)?
+        } else {
+            ws.corrections::<K, M>(used, &self.model, r_x, r_theta, form, frozen, step)?
+        };
         if let Some(b) = &self.bounds {
             b.clamp(&mut ws.theta_post);
         }

@@ -43,7 +43,6 @@ pub(crate) struct SmallUpdate<T, const N: usize, const MM: usize> {
     /// N-vector, first `used` columns), so that products with it run over
     /// contiguous vectors.
     pub ht: Cols<T, N, MM>,
-    ra: Cols<T, MM, MM>,
     u: Cols<T, N, MM>,
     /// Innovation covariance of the used components.
     pub s: Cols<T, MM, MM>,
@@ -63,7 +62,6 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
             used: 0,
             d: [T::zero(); MM],
             ht: [[T::zero(); N]; MM],
-            ra: [[T::zero(); MM]; MM],
             u: [[T::zero(); N]; MM],
             s: [[T::zero(); MM]; MM],
             l: [[T::zero(); MM]; MM],
@@ -148,61 +146,88 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
         x_post: &mut [T; N],
         p_post: &mut Cols<T, N, N>,
     ) -> Result<UpdateStats<T>> {
-        *x_post = *x_prior;
-        if ma == 0 {
-            *p_post = *p_prior;
-            return Ok(UpdateStats {
-                dof: 0,
-                nis: T::zero(),
-                log_det_s: T::zero(),
-            });
-        }
-        // Gather the used rows of H and the used block of R.
+        self.innovation_covariance::<K>(ma, p_prior, h, r)?;
+        self.factor(ma, what, step)?;
+        let form = self.gain::<K>(ma, form, frozen);
+        Ok(self.posterior::<K>(ma, x_prior, p_prior, form, x_post, p_post))
+    }
+
+    /// The update in four phases, so that a caller with two independent
+    /// updates (the dual EKF) can run their short dependent chains side by
+    /// side: [`Self::innovation_covariance`], [`Self::factor`],
+    /// [`Self::gain`], [`Self::posterior`], each for the first `ma` used
+    /// components (`ma = 0`: the posterior is the prior).
+    ///
+    /// Phase 1: gathers the used rows of H, `U = P⁻ Hᵀ` and
+    /// `S = H U + R`; errors if S is not finite.
+    #[inline(always)]
+    pub fn innovation_covariance<K: Madd>(
+        &mut self,
+        ma: usize,
+        p_prior: &Cols<T, N, N>,
+        h: &Cols<T, MM, N>,
+        r: &Cols<T, MM, MM>,
+    ) -> Result<()> {
         for a in 0..ma {
             let row = self.active[a];
             for j in 0..N {
                 self.ht[a][j] = h[j][row];
             }
         }
-        for b in 0..ma {
-            for a in 0..ma {
-                self.ra[b][a] = r[self.active[b]][self.active[a]];
-            }
-        }
         // U = P Hᵀ, column a = Σ_j P[:, j] H[a, j].
-        let one = T::one();
-        axpy_columns::<K, T, N>(&mut self.u, Init::Zero, one, p_prior, N, ma, |j, a| {
+        axpy_columns::<K, T, N>(&mut self.u, Init::Zero, T::one(), p_prior, N, ma, |j, a| {
             self.ht[a][j]
         });
-        // S = H U + R (paper Eq. 23's bracket): the upper triangle as dot
-        // products of contiguous N-vectors, summed as a tree (independent
-        // of each other and short: the accumulation form's chains of N
-        // dependent additions per entry were the slowest part of the
-        // update), mirrored below, so S is symmetric by construction.
+        // S = H U + R (paper Eq. 23's bracket), column b of the used
+        // block from the full column R[:, b] + Σ_j H[:, j] U[j, b]: MM-vector
+        // multiply-adds over the columns of H (one vector operation per
+        // state instead of a dot product per entry, whose reduction does
+        // not vectorise), in four interleaved partial sums so that the
+        // dependent chains are N/4 long. The upper triangle is kept and
+        // mirrored below, so S is symmetric by construction.
         for b in 0..ma {
-            for a in 0..=b {
-                let mut prod = [T::zero(); N];
-                for ((p, &hv), &uv) in prod.iter_mut().zip(&self.ht[a]).zip(&self.u[b]) {
-                    *p = hv * uv;
+            let ub = &self.u[b];
+            let mut part = [[T::zero(); MM]; 4];
+            for (j, (hj, &c)) in h.iter().zip(ub).enumerate() {
+                let p = &mut part[j % 4];
+                for (pv, &hv) in p.iter_mut().zip(hj) {
+                    *pv = K::madd(hv, c, *pv);
                 }
-                let v = self.ra[b][a] + tree_sum(prod);
+            }
+            let rb = &r[self.active[b]];
+            let mut col = [T::zero(); MM];
+            for (i, v) in col.iter_mut().enumerate() {
+                *v = rb[i] + ((part[0][i] + part[1][i]) + (part[2][i] + part[3][i]));
+            }
+            for a in 0..=b {
+                let v = col[self.active[a]];
                 self.s[b][a] = v;
                 self.s[a][b] = v;
             }
         }
-        for b in 0..ma {
-            if let Some(a) = (0..ma).find(|&a| !self.s[b][a].is_finite()) {
-                let row = (0..ma)
-                    .find(|&i| (0..ma).any(|j| !self.s[j][i].is_finite()))
-                    .unwrap_or(a);
-                return Err(KalmanError::NonFinite {
-                    what: "innovation covariance",
-                    index: self.active[row],
-                });
+        // One pass with a boolean AND decides the common case.
+        let mut finite = true;
+        for col in &self.s[..ma] {
+            for v in &col[..ma] {
+                finite &= v.is_finite();
             }
         }
-        // S = L Lᵀ (lower, in place in l); a pivot that is not positive (or
-        // NaN) fails as in faer's LLᵀ.
+        if !finite {
+            let row = (0..ma)
+                .find(|&i| (0..ma).any(|j| !self.s[j][i].is_finite()))
+                .unwrap_or(0);
+            return Err(KalmanError::NonFinite {
+                what: "innovation covariance",
+                index: self.active[row],
+            });
+        }
+        Ok(())
+    }
+
+    /// Phase 2: `S = L Lᵀ` (lower, in place in l); a pivot that is not
+    /// positive (or NaN) fails as in faer's LLᵀ, naming `what` and `step`.
+    #[inline(always)]
+    pub fn factor(&mut self, ma: usize, what: &'static str, step: u64) -> Result<()> {
         #[allow(clippy::neg_cmp_op_on_partial_ord)]
         for j in 0..ma {
             let mut dj = self.s[j][j];
@@ -233,6 +258,20 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
                 self.l[j][i] = v / ljj;
             }
         }
+        Ok(())
+    }
+
+    /// Phase 3: the gain `K`, its rows of `frozen` components zeroed (the
+    /// Schmidt "consider" update). Returns the covariance form to use:
+    /// `form`, or Joseph when a component is frozen (as on the general
+    /// path: the standard form needs the optimal gain).
+    #[inline(always)]
+    pub fn gain<K: Madd>(
+        &mut self,
+        ma: usize,
+        form: CovarianceUpdate,
+        frozen: Option<&[bool; N]>,
+    ) -> CovarianceUpdate {
         // Kᵀ = S⁻¹ Uᵀ by forward and back substitution, row by row of Kᵀ
         // (each an N-vector, so the work vectorises over the states). The
         // pivots are inverted once: a vector division costs as much as a
@@ -269,14 +308,38 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
             }
             self.k[a] = z;
         }
-        let mut form = form;
-        if let Some(frozen) = frozen.filter(|f| f.iter().any(|&b| b)) {
-            for (j, _) in frozen.iter().enumerate().filter(|(_, b)| **b) {
-                for a in 0..ma {
-                    self.k[a][j] = T::zero();
+        match frozen.filter(|f| f.iter().any(|&b| b)) {
+            Some(frozen) => {
+                for (j, _) in frozen.iter().enumerate().filter(|(_, b)| **b) {
+                    for a in 0..ma {
+                        self.k[a][j] = T::zero();
+                    }
                 }
+                CovarianceUpdate::Joseph
             }
-            form = CovarianceUpdate::Joseph;
+            None => form,
+        }
+    }
+
+    /// Phase 4: `x⁺`, `P⁺` in `form` and the statistics.
+    #[inline(always)]
+    pub fn posterior<K: Madd>(
+        &mut self,
+        ma: usize,
+        x_prior: &[T; N],
+        p_prior: &Cols<T, N, N>,
+        form: CovarianceUpdate,
+        x_post: &mut [T; N],
+        p_post: &mut Cols<T, N, N>,
+    ) -> UpdateStats<T> {
+        *x_post = *x_prior;
+        if ma == 0 {
+            *p_post = *p_prior;
+            return UpdateStats {
+                dof: 0,
+                nis: T::zero(),
+                log_det_s: T::zero(),
+            };
         }
         // x⁺ = x⁻ + K d (paper Eq. 24).
         for a in 0..ma {
@@ -295,6 +358,7 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
         // first part of the Joseph form. Both forms are symmetric, so
         // where the size splits into vector chunks only the upper
         // triangle is formed and then mirrored (`kernels::axpy_upper`).
+        let one = T::one();
         let upper = upper_fits::<K, N>();
         if upper {
             axpy_upper::<K, T, N>(p_post, Init::From(p_prior), -one, &self.k, ma, |a, j| {
@@ -331,11 +395,11 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
         } else {
             K::symmetrize(p_post);
         }
-        Ok(UpdateStats {
+        UpdateStats {
             dof: ma,
             nis,
             log_det_s,
-        })
+        }
     }
 
     /// NIS = |L⁻¹ d|² and ln det S = 2 Σ ln L_ii from the factor of S.
@@ -374,26 +438,5 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
                 s_full[self.active[b]][self.active[a]] = self.s[b][a];
             }
         }
-    }
-}
-
-/// `Σ v` as a balanced tree (pairs of halves), in a fixed order: the
-/// halvings vectorise, and the dependent chain is log₂ N additions long.
-#[inline(always)]
-fn tree_sum<T: Scalar, const N: usize>(mut v: [T; N]) -> T {
-    let mut len = N;
-    while len > 1 {
-        // Fold the upper part onto the lower one; an odd middle element
-        // stays where it is.
-        let keep = len.div_ceil(2);
-        for i in 0..len / 2 {
-            let upper = v[i + keep];
-            v[i] += upper;
-        }
-        len = keep;
-    }
-    match v.first() {
-        Some(&x) => x,
-        None => T::zero(),
     }
 }
