@@ -68,9 +68,15 @@ pub(crate) struct StepTable<const N: usize> {
     pub d: [[[f64; N]; N]; 2],
     /// `∂T/∂λ_p` at λ = 0, columns acting on u.
     pub d_u: [[[f64; N]; 2]; 2],
-    /// The quadratic terms (the first `quadratic_count` are used).
+    /// The quadratic terms (the first `monomial_end[2]` are used),
+    /// grouped by monomial: λ₁² before `monomial_end[0]`, then λ₁λ₂
+    /// before `monomial_end[1]`, then λ₂².
     pub quadratic: [QuadraticColumn<N>; MAX_QUADRATIC],
-    pub quadratic_count: usize,
+    pub monomial_end: [usize; 3],
+    /// Indices into `quadratic` of the terms on x columns (the first
+    /// `x_quadratic_count`), in column order.
+    pub x_quadratic: [usize; MAX_QUADRATIC],
+    pub x_quadratic_count: usize,
 }
 
 /// The monomials λ₁ᵃ λ₂ᵇ of degree ≤ 4, by degree.
@@ -163,7 +169,11 @@ impl<const N: usize> StepTable<N> {
             q: [0.0; N],
         }; MAX_QUADRATIC];
         let mut quadratic_count = 0;
-        for (t, (i, j)) in [(3, (0, 0)), (4, (0, 1)), (5, (1, 1))] {
+        let mut monomial_end = [0; 3];
+        for (g, (t, (i, j))) in [(3, (0, 0)), (4, (0, 1)), (5, (1, 1))]
+            .into_iter()
+            .enumerate()
+        {
             for col in 0..nz {
                 let q: [f64; N] = std::array::from_fn(|row| m[t][at(row, col)]);
                 if q.iter().any(|&v| v != 0.0) {
@@ -172,6 +182,17 @@ impl<const N: usize> StepTable<N> {
                     }
                     quadratic[quadratic_count] = QuadraticColumn { col, i, j, q };
                     quadratic_count += 1;
+                }
+            }
+            monomial_end[g] = quadratic_count;
+        }
+        let mut x_quadratic = [0; MAX_QUADRATIC];
+        let mut x_quadratic_count = 0;
+        for col in 0..N {
+            for (k, qc) in quadratic[..quadratic_count].iter().enumerate() {
+                if qc.col == col {
+                    x_quadratic[x_quadratic_count] = k;
+                    x_quadratic_count += 1;
                 }
             }
         }
@@ -188,7 +209,9 @@ impl<const N: usize> StepTable<N> {
             d: [x_cols(1), x_cols(2)],
             d_u: [u_cols(1), u_cols(2)],
             quadratic,
-            quadratic_count,
+            monomial_end,
+            x_quadratic,
+            x_quadratic_count,
         })
     }
 
@@ -198,20 +221,22 @@ impl<const N: usize> StepTable<N> {
     #[inline(always)]
     pub fn write_state_jacobian(&self, theta: &[f64], mut f: MatMut<'_, f64>) {
         let (l0, l1) = (theta[0], theta[1]);
-        let quadratic = &self.quadratic[..self.quadratic_count];
+        // The quadratic terms on x columns, in column order.
+        let by_column = &self.x_quadratic[..self.x_quadratic_count];
+        let mut next = 0;
         for j in 0..N {
             let (a, b, c) = (&self.f0[j], &self.d[0][j], &self.d[1][j]);
             let mut col = [0.0; N];
             for (o, ((&a, &b), &c)) in col.iter_mut().zip(a.iter().zip(b).zip(c)) {
                 *o = a + l0 * b + l1 * c;
             }
-            for qc in quadratic {
-                if qc.col == j {
-                    let w = theta[qc.i] * theta[qc.j];
-                    for (o, &q) in col.iter_mut().zip(&qc.q) {
-                        *o += w * q;
-                    }
+            while next < by_column.len() && self.quadratic[by_column[next]].col == j {
+                let qc = &self.quadratic[by_column[next]];
+                let w = theta[qc.i] * theta[qc.j];
+                for (o, &q) in col.iter_mut().zip(&qc.q) {
+                    *o += w * q;
                 }
+                next += 1;
             }
             match f.as_mut().col_mut(j).try_as_col_major_mut() {
                 Some(dst) => dst.as_slice_mut().copy_from_slice(&col),
@@ -225,8 +250,9 @@ impl<const N: usize> StepTable<N> {
     }
 
     /// The map `x' = T_x(λ) [x; u]` and `∂x'/∂λ_p = ∂T_x/∂λ_p(λ) [x; u]`,
-    /// sharing the products: `x' = T₀ z + λ₁ D₁ z + λ₂ D₂ z + quadratic
-    /// terms`, `∂x'/∂λ_p = D_p z + ∂(quadratic terms)/∂λ_p`.
+    /// sharing the products: `x' = T₀ z + λ₁ D₁ z + λ₂ D₂ z + λ₁² Q₁₁ z +
+    /// λ₁λ₂ Q₁₂ z + λ₂² Q₂₂ z`, `∂x'/∂λ₁ = D₁ z + 2 λ₁ Q₁₁ z + λ₂ Q₁₂ z`,
+    /// `∂x'/∂λ₂ = D₂ z + λ₁ Q₁₂ z + 2 λ₂ Q₂₂ z`.
     #[inline(always)]
     pub fn map_and_param_jacobian(
         &self,
@@ -235,25 +261,38 @@ impl<const N: usize> StepTable<N> {
         theta: &[f64],
     ) -> ([f64; N], [[f64; N]; 2]) {
         let t0 = times_z(&self.f0, &self.f0_u, x, u);
-        let mut dz = [
-            times_z(&self.d[0], &self.d_u[0], x, u),
-            times_z(&self.d[1], &self.d_u[1], x, u),
-        ];
+        let d0 = times_z(&self.d[0], &self.d_u[0], x, u);
+        let d1 = times_z(&self.d[1], &self.d_u[1], x, u);
+        // Q_g z for the three monomials, each in its own accumulator (an
+        // index into an array of them would keep them in memory).
+        let [e0, e1, e2] = self.monomial_end;
+        let q00 = self.quadratic_times_z(0, e0, x, u);
+        let q01 = self.quadratic_times_z(e0, e1, x, u);
+        let q11 = self.quadratic_times_z(e1, e2, x, u);
+        let (l0, l1) = (theta[0], theta[1]);
+        let (w00, w01, w11) = (l0 * l0, l0 * l1, l1 * l1);
         let mut next = [0.0; N];
-        for i in 0..N {
-            next[i] = t0[i] + theta[0] * dz[0][i] + theta[1] * dz[1][i];
-        }
-        for c in &self.quadratic[..self.quadratic_count] {
-            let z = if c.col < N { x[c.col] } else { u[c.col - N] };
-            let (w, wi, wj) = (theta[c.i] * theta[c.j] * z, theta[c.j] * z, theta[c.i] * z);
-            for r in 0..N {
-                next[r] += w * c.q[r];
-                // ∂(λ_i λ_j)/∂λ_p (twice λ_i when i = j).
-                dz[c.i][r] += wi * c.q[r];
-                dz[c.j][r] += wj * c.q[r];
-            }
+        let mut dz = [[0.0; N]; 2];
+        for r in 0..N {
+            next[r] =
+                t0[r] + l0 * d0[r] + l1 * d1[r] + (w00 * q00[r] + w01 * q01[r] + w11 * q11[r]);
+            dz[0][r] = d0[r] + (2.0 * l0 * q00[r] + l1 * q01[r]);
+            dz[1][r] = d1[r] + (l0 * q01[r] + 2.0 * l1 * q11[r]);
         }
         (next, dz)
+    }
+
+    /// `Σ q_c z[col_c]` over the quadratic columns `start..end`.
+    #[inline(always)]
+    fn quadratic_times_z(&self, start: usize, end: usize, x: &[f64; N], u: &[f64]) -> [f64; N] {
+        let mut acc = [0.0; N];
+        for c in &self.quadratic[start..end] {
+            let z = if c.col < N { x[c.col] } else { u[c.col - N] };
+            for (a, &q) in acc.iter_mut().zip(&c.q) {
+                *a += z * q;
+            }
+        }
+        acc
     }
 }
 
@@ -274,4 +313,56 @@ fn times_z<const N: usize>(
         }
     }
     acc
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A chain `x₂ → x₁ → x₀` whose links are the parameters,
+    /// `Â = λ₁ e₀e₁ᵀ + λ₂ e₁e₂ᵀ` (Â₀ = 0): `Â² = λ₁λ₂ e₀e₂ᵀ`, `Â³ = 0`, so
+    /// RK4 gives exactly `T = I + hÂ + (h²/2) λ₁λ₂ e₀e₂ᵀ`, a mixed
+    /// quadratic term on an x column. The table must reproduce `T`, the
+    /// map and both parameter derivatives in closed form.
+    #[test]
+    fn a_mixed_quadratic_term_matches_the_closed_form() {
+        let h = 0.1;
+        let entries = [(0, 1, 0, 1.0), (1, 2, 1, 1.0)];
+        let t = StepTable::<3>::new(&[[0.0; 3]; 3], &entries, &[h / 4.0, h / 3.0, h / 2.0, h], h)
+            .expect("degree two");
+        assert_eq!(t.monomial_end, [0, 1, 1], "one λ₁λ₂ term, no squares");
+        let (l0, l1) = (0.3, -0.7);
+        let theta = [l0, l1];
+        let mut f = faer::Mat::<f64>::zeros(3, 3);
+        t.write_state_jacobian(&theta, f.as_mut());
+        let c = h * h / 2.0;
+        let want = [
+            [1.0, h * l0, c * l0 * l1],
+            [0.0, 1.0, h * l1],
+            [0.0, 0.0, 1.0],
+        ];
+        for (i, row) in want.iter().enumerate() {
+            for (j, &w) in row.iter().enumerate() {
+                assert!(
+                    (f[(i, j)] - w).abs() < 1e-15,
+                    "F({i}, {j}) = {} vs {w}",
+                    f[(i, j)]
+                );
+            }
+        }
+        let x = [0.5, -1.5, 2.0];
+        let (next, dz) = t.map_and_param_jacobian(&x, &[0.0, 0.0], &theta);
+        let next_want = [
+            x[0] + h * l0 * x[1] + c * l0 * l1 * x[2],
+            x[1] + h * l1 * x[2],
+            x[2],
+        ];
+        let d0_want = [h * x[1] + c * l1 * x[2], 0.0, 0.0];
+        let d1_want = [c * l0 * x[2], h * x[2], 0.0];
+        for r in 0..3 {
+            assert!((next[r] - next_want[r]).abs() < 1e-15, "x'[{r}]");
+            assert!((dz[0][r] - d0_want[r]).abs() < 1e-15, "∂x'[{r}]/∂λ₁");
+            assert!((dz[1][r] - d1_want[r]).abs() < 1e-15, "∂x'[{r}]/∂λ₂");
+        }
+    }
 }
