@@ -89,7 +89,7 @@ impl<T: Scalar, const N: usize, const P: usize, const MM: usize> Workspace<T, N,
     /// used components. Neither needs anything of the other (both start
     /// from the priors and share the innovation), so they run phase by
     /// phase side by side: each phase is a short chain of dependent
-    /// operations (the 4 × 4 Cholesky factor, the substitutions), and the
+    /// operations (the 4 × 4 LDLᵀ factor, the substitutions), and the
     /// two chains overlap in the CPU instead of following each other.
     /// Errors come in the order of running the two one after the other:
     /// the state's first, then `∂h/∂θ`'s, then the parameters'.

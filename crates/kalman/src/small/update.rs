@@ -1,6 +1,8 @@
 //! The measurement update on fixed-size arrays: the equations of the
 //! general path (`crate::update`, `docs/filters.md`) with the same
-//! missing-component selection, Cholesky gain and error reporting.
+//! missing-component selection and error reporting; the gain from the
+//! square-root-free Cholesky factor `S = L D Lᵀ` (same pivot test as the
+//! general path's LLᵀ, whose pivots are the square roots of `D`'s).
 //!
 //! The Joseph form `P⁺ = (I − K H) P⁻ (I − K H)ᵀ + K R Kᵀ` is evaluated
 //! without forming the n × n matrix `I − K H`: with `U = P⁻ Hᵀ`,
@@ -46,7 +48,13 @@ pub(crate) struct SmallUpdate<T, const N: usize, const MM: usize> {
     u: Cols<T, N, MM>,
     /// Innovation covariance of the used components.
     pub s: Cols<T, MM, MM>,
+    /// Unit lower factor of S (strictly lower part), `S = L D Lᵀ`.
     l: Cols<T, MM, MM>,
+    /// `L D` (strictly lower part).
+    ld: Cols<T, MM, MM>,
+    /// The pivots `D` and their inverses.
+    pivot: [T; MM],
+    inv_pivot: [T; MM],
     /// Gain columns `K[:, a]` (first `used`).
     pub k: Cols<T, N, MM>,
     w: Cols<T, N, MM>,
@@ -65,6 +73,9 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
             u: [[T::zero(); N]; MM],
             s: [[T::zero(); MM]; MM],
             l: [[T::zero(); MM]; MM],
+            ld: [[T::zero(); MM]; MM],
+            pivot: [T::zero(); MM],
+            inv_pivot: [T::zero(); MM],
             k: [[T::zero(); N]; MM],
             w: [[T::zero(); N]; MM],
             stats: true,
@@ -224,38 +235,36 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
         Ok(())
     }
 
-    /// Phase 2: `S = L Lᵀ` (lower, in place in l); a pivot that is not
-    /// positive (or NaN) fails as in faer's LLᵀ, naming `what` and `step`.
+    /// Phase 2: `S = L D Lᵀ` with unit lower `L` (the square-root-free
+    /// Cholesky factorisation: a square root per pivot would lie on the
+    /// dependent chain). Its pivots `d_j` are the squares of the LLᵀ
+    /// factor's, so a pivot that is not positive (or NaN, or infinite)
+    /// fails as in faer's LLᵀ, naming `what` and `step`.
     #[inline(always)]
     pub fn factor(&mut self, ma: usize, what: &'static str, step: u64) -> Result<()> {
         #[allow(clippy::neg_cmp_op_on_partial_ord)]
         for j in 0..ma {
             let mut dj = self.s[j][j];
             for k in 0..j {
-                dj -= self.l[k][j] * self.l[k][j];
+                dj -= self.l[k][j] * self.ld[k][j];
             }
-            if !(dj > T::zero()) {
+            if !(dj > T::zero()) || !dj.is_finite() {
                 return Err(KalmanError::NotPositiveDefinite {
                     what,
                     step,
                     component: self.active[j],
                 });
             }
-            let ljj = dj.sqrt();
-            if !ljj.is_finite() {
-                return Err(KalmanError::NotPositiveDefinite {
-                    what,
-                    step,
-                    component: self.active[j],
-                });
-            }
-            self.l[j][j] = ljj;
+            let inv = T::one() / dj;
+            self.pivot[j] = dj;
+            self.inv_pivot[j] = inv;
             for i in (j + 1)..ma {
                 let mut v = self.s[j][i];
                 for k in 0..j {
-                    v -= self.l[k][i] * self.l[k][j];
+                    v -= self.l[k][i] * self.ld[k][j];
                 }
-                self.l[j][i] = v / ljj;
+                self.ld[j][i] = v;
+                self.l[j][i] = v * inv;
             }
         }
         Ok(())
@@ -272,23 +281,19 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
         form: CovarianceUpdate,
         frozen: Option<&[bool; N]>,
     ) -> CovarianceUpdate {
-        // Kᵀ = S⁻¹ Uᵀ by forward and back substitution, row by row of Kᵀ
-        // (each an N-vector, so the work vectorises over the states). The
-        // pivots are inverted once: a vector division costs as much as a
-        // dozen multiplications, and there are 2 m of them per update.
-        let mut inv_diag = [T::zero(); MM];
-        for a in 0..ma {
-            inv_diag[a] = T::one() / self.l[a][a];
-        }
+        // Kᵀ = S⁻¹ Uᵀ = L⁻ᵀ D⁻¹ L⁻¹ Uᵀ by forward substitution with L D
+        // (row a: D⁻¹ applied as it is formed) and back substitution with
+        // the unit Lᵀ, row by row of Kᵀ (each an N-vector, so the work
+        // vectorises over the states).
         for a in 0..ma {
             let mut z = self.u[a];
             for b in 0..a {
-                let c = -self.l[b][a];
+                let c = -self.ld[b][a];
                 for (x, &kv) in z.iter_mut().zip(&self.k[b]) {
                     *x = K::madd(kv, c, *x);
                 }
             }
-            let r = inv_diag[a];
+            let r = self.inv_pivot[a];
             for x in z.iter_mut() {
                 *x *= r;
             }
@@ -301,10 +306,6 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
                 for (x, &kv) in z.iter_mut().zip(&self.k[b]) {
                     *x = K::madd(kv, c, *x);
                 }
-            }
-            let r = inv_diag[a];
-            for x in z.iter_mut() {
-                *x *= r;
             }
             self.k[a] = z;
         }
@@ -402,25 +403,29 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
         }
     }
 
-    /// NIS = |L⁻¹ d|² and ln det S = 2 Σ ln L_ii from the factor of S.
+    /// NIS = `dᵀ S⁻¹ d = Σ z_i² / d_i` with `z = L⁻¹ d`, and
+    /// ln det S = ln Π d_i, from the factor of S.
     #[inline(always)]
     fn nis_and_log_det(&self, ma: usize) -> (T, T) {
         let mut z = [T::zero(); MM];
+        let mut nis = T::zero();
         for i in 0..ma {
             let mut acc = self.d[i];
             for k in 0..i {
                 acc -= self.l[k][i] * z[k];
             }
-            z[i] = acc / self.l[i][i];
+            z[i] = acc;
+            nis += acc * acc * self.inv_pivot[i];
         }
-        let nis = z[..ma].iter().fold(T::zero(), |acc, &zi| acc + zi * zi);
-        // ln det S = 2 ln Π L_ii: one logarithm instead of m, unless the
-        // product leaves the normal range (then the sum of logarithms).
-        let prod = (0..ma).fold(T::one(), |acc, i| acc * self.l[i][i]);
+        // One logarithm instead of m, unless the product leaves the
+        // normal range (then the sum of logarithms).
+        let prod = self.pivot[..ma].iter().fold(T::one(), |acc, &p| acc * p);
         let log_det_s = if prod.is_normal() {
-            prod.ln() * T::lit(2.0)
+            prod.ln()
         } else {
-            (0..ma).fold(T::zero(), |acc, i| acc + self.l[i][i].ln()) * T::lit(2.0)
+            self.pivot[..ma]
+                .iter()
+                .fold(T::zero(), |acc, &p| acc + p.ln())
         };
         (nis, log_det_s)
     }
