@@ -618,7 +618,7 @@ fn mat_vec_cols<const N: usize>(a: &[[f64; N]; N], v: &[f64; N], cols: &[u8]) ->
 /// `A x` for a column-major A, by columns; the even and odd columns are
 /// summed separately (two independent chains of additions), then added.
 #[inline(always)]
-pub(super) fn mat_vec<const N: usize>(a: &[[f64; N]; N], x: &[f64; N]) -> [f64; N] {
+fn mat_vec<const N: usize>(a: &[[f64; N]; N], x: &[f64; N]) -> [f64; N] {
     let mut even = [0.0; N];
     let mut odd = [0.0; N];
     let mut j = 0;

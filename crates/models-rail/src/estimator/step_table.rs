@@ -35,8 +35,6 @@
 
 use faer::MatMut;
 
-use super::fast::mat_vec;
-
 /// The most columns with quadratic terms a table keeps (the rail model
 /// has 4: the two y_w and u columns, λ_p² each; 6 with the record-error
 /// states).
@@ -260,9 +258,7 @@ impl<const N: usize> StepTable<N> {
         u: &[f64],
         theta: &[f64],
     ) -> ([f64; N], [[f64; N]; 2]) {
-        let t0 = times_z(&self.f0, &self.f0_u, x, u);
-        let d0 = times_z(&self.d[0], &self.d_u[0], x, u);
-        let d1 = times_z(&self.d[1], &self.d_u[1], x, u);
+        let [t0, d0, d1] = self.linear_times_z(x, u);
         // Q_g z for the three monomials, each in its own accumulator (an
         // index into an array of them would keep them in memory).
         let [e0, e1, e2] = self.monomial_end;
@@ -282,6 +278,43 @@ impl<const N: usize> StepTable<N> {
         (next, dz)
     }
 
+    /// `T₀ z`, `D₁ z` and `D₂ z` in one pass over the columns of z: each
+    /// product is added as soon as it is formed (three separate mat-vecs
+    /// had LLVM form all products first and spill them to the stack),
+    /// with even and odd columns in separate sums to halve the chains.
+    #[inline(always)]
+    fn linear_times_z(&self, x: &[f64; N], u: &[f64]) -> [[f64; N]; 3] {
+        let mut even = [[0.0; N]; 3];
+        let mut odd = [[0.0; N]; 3];
+        let mut j = 0;
+        while j + 2 <= N {
+            add_columns(&mut even, [&self.f0[j], &self.d[0][j], &self.d[1][j]], x[j]);
+            add_columns(
+                &mut odd,
+                [&self.f0[j + 1], &self.d[0][j + 1], &self.d[1][j + 1]],
+                x[j + 1],
+            );
+            j += 2;
+        }
+        if j < N {
+            add_columns(&mut even, [&self.f0[j], &self.d[0][j], &self.d[1][j]], x[j]);
+        }
+        for (k, &uk) in u.iter().enumerate().take(2) {
+            let cols = [&self.f0_u[k], &self.d_u[0][k], &self.d_u[1][k]];
+            if k == 0 {
+                add_columns(&mut odd, cols, uk);
+            } else {
+                add_columns(&mut even, cols, uk);
+            }
+        }
+        for (e, o) in even.iter_mut().zip(&odd) {
+            for (v, &w) in e.iter_mut().zip(o) {
+                *v += w;
+            }
+        }
+        even
+    }
+
     /// `Σ q_c z[col_c]` over the quadratic columns `start..end`.
     #[inline(always)]
     fn quadratic_times_z(&self, start: usize, end: usize, x: &[f64; N], u: &[f64]) -> [f64; N] {
@@ -296,23 +329,14 @@ impl<const N: usize> StepTable<N> {
     }
 }
 
-/// `[m, m_u] [x; u]`. A function, not a closure: a closure is not inlined
-/// into the caller's `#[target_feature]` copy and would run as baseline
-/// code.
+/// `acc[t] += cols[t] · z` for the three products.
 #[inline(always)]
-fn times_z<const N: usize>(
-    m: &[[f64; N]; N],
-    m_u: &[[f64; N]; 2],
-    x: &[f64; N],
-    u: &[f64],
-) -> [f64; N] {
-    let mut acc = mat_vec(m, x);
-    for (k, col) in m_u.iter().enumerate() {
-        for (a, &v) in acc.iter_mut().zip(col) {
-            *a += v * u[k];
+fn add_columns<const N: usize>(acc: &mut [[f64; N]; 3], cols: [&[f64; N]; 3], z: f64) {
+    for (a, col) in acc.iter_mut().zip(cols) {
+        for (v, &c) in a.iter_mut().zip(col) {
+            *v += c * z;
         }
     }
-    acc
 }
 
 #[cfg(test)]
