@@ -75,6 +75,36 @@ pub(crate) struct StepTable<const N: usize> {
     /// `x_quadratic_count`), in column order.
     pub x_quadratic: [usize; MAX_QUADRATIC],
     pub x_quadratic_count: usize,
+    /// Whether the CPU has fused multiply–add ([`fma_available`]): the
+    /// sums are then formed with `mul_add`, one instruction and one
+    /// rounding per term instead of two, in the vector code of the
+    /// filter step the evaluation is inlined into.
+    pub fused: bool,
+}
+
+/// Whether this CPU executes `f64::mul_add` as one instruction. Without it
+/// `mul_add` is a call to the C library's `fma`, many times slower than a
+/// multiply and an add, so the table then uses those.
+fn fma_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(target_arch = "aarch64")]
+    {
+        true
+    }
+    #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
+    {
+        false
+    }
+}
+
+/// `a · b + c`: fused (one rounding) when `FUSED`, else a multiply and an
+/// add.
+#[inline(always)]
+fn madd<const FUSED: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if FUSED { a.mul_add(b, c) } else { a * b + c }
 }
 
 /// The monomials λ₁ᵃ λ₂ᵇ of degree ≤ 4, by degree.
@@ -210,6 +240,7 @@ impl<const N: usize> StepTable<N> {
             monomial_end,
             x_quadratic,
             x_quadratic_count,
+            fused: fma_available(),
         })
     }
 
@@ -217,7 +248,16 @@ impl<const N: usize> StepTable<N> {
     /// table, each column finished in registers (quadratic terms
     /// included) before it is stored.
     #[inline(always)]
-    pub fn write_state_jacobian(&self, theta: &[f64], mut f: MatMut<'_, f64>) {
+    pub fn write_state_jacobian(&self, theta: &[f64], f: MatMut<'_, f64>) {
+        if self.fused {
+            self.write_state_jacobian_with::<true>(theta, f);
+        } else {
+            self.write_state_jacobian_with::<false>(theta, f);
+        }
+    }
+
+    #[inline(always)]
+    fn write_state_jacobian_with<const FUSED: bool>(&self, theta: &[f64], mut f: MatMut<'_, f64>) {
         let (l0, l1) = (theta[0], theta[1]);
         // The quadratic terms on x columns, in column order.
         let by_column = &self.x_quadratic[..self.x_quadratic_count];
@@ -226,13 +266,13 @@ impl<const N: usize> StepTable<N> {
             let (a, b, c) = (&self.f0[j], &self.d[0][j], &self.d[1][j]);
             let mut col = [0.0; N];
             for (o, ((&a, &b), &c)) in col.iter_mut().zip(a.iter().zip(b).zip(c)) {
-                *o = a + l0 * b + l1 * c;
+                *o = madd::<FUSED>(l1, c, madd::<FUSED>(l0, b, a));
             }
             while next < by_column.len() && self.quadratic[by_column[next]].col == j {
                 let qc = &self.quadratic[by_column[next]];
                 let w = theta[qc.i] * theta[qc.j];
                 for (o, &q) in col.iter_mut().zip(&qc.q) {
-                    *o += w * q;
+                    *o = madd::<FUSED>(w, q, *o);
                 }
                 next += 1;
             }
@@ -258,22 +298,36 @@ impl<const N: usize> StepTable<N> {
         u: &[f64],
         theta: &[f64],
     ) -> ([f64; N], [[f64; N]; 2]) {
-        let [t0, d0, d1] = self.linear_times_z(x, u);
+        if self.fused {
+            self.map_and_param_jacobian_with::<true>(x, u, theta)
+        } else {
+            self.map_and_param_jacobian_with::<false>(x, u, theta)
+        }
+    }
+
+    #[inline(always)]
+    fn map_and_param_jacobian_with<const FUSED: bool>(
+        &self,
+        x: &[f64; N],
+        u: &[f64],
+        theta: &[f64],
+    ) -> ([f64; N], [[f64; N]; 2]) {
+        let [t0, d0, d1] = self.linear_times_z::<FUSED>(x, u);
         // Q_g z for the three monomials, each in its own accumulator (an
         // index into an array of them would keep them in memory).
         let [e0, e1, e2] = self.monomial_end;
-        let q00 = self.quadratic_times_z(0, e0, x, u);
-        let q01 = self.quadratic_times_z(e0, e1, x, u);
-        let q11 = self.quadratic_times_z(e1, e2, x, u);
+        let q00 = self.quadratic_times_z::<FUSED>(0, e0, x, u);
+        let q01 = self.quadratic_times_z::<FUSED>(e0, e1, x, u);
+        let q11 = self.quadratic_times_z::<FUSED>(e1, e2, x, u);
         let (l0, l1) = (theta[0], theta[1]);
         let (w00, w01, w11) = (l0 * l0, l0 * l1, l1 * l1);
         let mut next = [0.0; N];
         let mut dz = [[0.0; N]; 2];
         for r in 0..N {
-            next[r] =
-                t0[r] + l0 * d0[r] + l1 * d1[r] + (w00 * q00[r] + w01 * q01[r] + w11 * q11[r]);
-            dz[0][r] = d0[r] + (2.0 * l0 * q00[r] + l1 * q01[r]);
-            dz[1][r] = d1[r] + (l0 * q01[r] + 2.0 * l1 * q11[r]);
+            let quad = madd::<FUSED>(w11, q11[r], madd::<FUSED>(w01, q01[r], w00 * q00[r]));
+            next[r] = madd::<FUSED>(l1, d1[r], madd::<FUSED>(l0, d0[r], t0[r])) + quad;
+            dz[0][r] = d0[r] + madd::<FUSED>(l1, q01[r], 2.0 * l0 * q00[r]);
+            dz[1][r] = d1[r] + madd::<FUSED>(2.0 * l1, q11[r], l0 * q01[r]);
         }
         (next, dz)
     }
@@ -283,13 +337,13 @@ impl<const N: usize> StepTable<N> {
     /// had LLVM form all products first and spill them to the stack),
     /// with even and odd columns in separate sums to halve the chains.
     #[inline(always)]
-    fn linear_times_z(&self, x: &[f64; N], u: &[f64]) -> [[f64; N]; 3] {
+    fn linear_times_z<const FUSED: bool>(&self, x: &[f64; N], u: &[f64]) -> [[f64; N]; 3] {
         let mut even = [[0.0; N]; 3];
         let mut odd = [[0.0; N]; 3];
         let mut j = 0;
         while j + 2 <= N {
-            add_columns(&mut even, [&self.f0[j], &self.d[0][j], &self.d[1][j]], x[j]);
-            add_columns(
+            add_columns::<FUSED, N>(&mut even, [&self.f0[j], &self.d[0][j], &self.d[1][j]], x[j]);
+            add_columns::<FUSED, N>(
                 &mut odd,
                 [&self.f0[j + 1], &self.d[0][j + 1], &self.d[1][j + 1]],
                 x[j + 1],
@@ -297,14 +351,14 @@ impl<const N: usize> StepTable<N> {
             j += 2;
         }
         if j < N {
-            add_columns(&mut even, [&self.f0[j], &self.d[0][j], &self.d[1][j]], x[j]);
+            add_columns::<FUSED, N>(&mut even, [&self.f0[j], &self.d[0][j], &self.d[1][j]], x[j]);
         }
         for (k, &uk) in u.iter().enumerate().take(2) {
             let cols = [&self.f0_u[k], &self.d_u[0][k], &self.d_u[1][k]];
             if k == 0 {
-                add_columns(&mut odd, cols, uk);
+                add_columns::<FUSED, N>(&mut odd, cols, uk);
             } else {
-                add_columns(&mut even, cols, uk);
+                add_columns::<FUSED, N>(&mut even, cols, uk);
             }
         }
         for (e, o) in even.iter_mut().zip(&odd) {
@@ -317,12 +371,18 @@ impl<const N: usize> StepTable<N> {
 
     /// `Σ q_c z[col_c]` over the quadratic columns `start..end`.
     #[inline(always)]
-    fn quadratic_times_z(&self, start: usize, end: usize, x: &[f64; N], u: &[f64]) -> [f64; N] {
+    fn quadratic_times_z<const FUSED: bool>(
+        &self,
+        start: usize,
+        end: usize,
+        x: &[f64; N],
+        u: &[f64],
+    ) -> [f64; N] {
         let mut acc = [0.0; N];
         for c in &self.quadratic[start..end] {
             let z = if c.col < N { x[c.col] } else { u[c.col - N] };
             for (a, &q) in acc.iter_mut().zip(&c.q) {
-                *a += z * q;
+                *a = madd::<FUSED>(z, q, *a);
             }
         }
         acc
@@ -331,10 +391,14 @@ impl<const N: usize> StepTable<N> {
 
 /// `acc[t] += cols[t] · z` for the three products.
 #[inline(always)]
-fn add_columns<const N: usize>(acc: &mut [[f64; N]; 3], cols: [&[f64; N]; 3], z: f64) {
+fn add_columns<const FUSED: bool, const N: usize>(
+    acc: &mut [[f64; N]; 3],
+    cols: [&[f64; N]; 3],
+    z: f64,
+) {
     for (a, col) in acc.iter_mut().zip(cols) {
         for (v, &c) in a.iter_mut().zip(col) {
-            *v += c * z;
+            *v = madd::<FUSED>(c, z, *v);
         }
     }
 }
