@@ -156,6 +156,45 @@ pub trait ProcessParamJacobian<T: Scalar>: Process<T> {
         self.df_dx(x, theta, u, dt, f_x)?;
         self.df_dtheta(x, theta, u, dt, f_theta)
     }
+
+    /// Whether [`predict_with_jacobians`](Self::predict_with_jacobians)
+    /// writes every entry of `f_x` and `f_theta`, zeros included. The
+    /// fixed-size dual EKF then skips zeroing them before the call (at
+    /// n = 16 that is 2 KiB of stores per step), and on entry they hold
+    /// what the previous call left. The default, `false`, is always right;
+    /// a model that says `true` and leaves an entry out gets that stale
+    /// value in its Jacobian.
+    ///
+    /// ```
+    /// use kalman::{Dims, Process, ProcessJacobian, ProcessParamJacobian, Result};
+    /// use kalman::faer::MatMut;
+    /// /// x' = θ x, 1 × 1: every entry is written.
+    /// struct Decay;
+    /// impl Process<f64> for Decay {
+    ///     fn dims(&self) -> Dims { Dims { states: 1, params: 1, inputs: 0 } }
+    ///     fn predict(&self, x: &[f64], th: &[f64], _: &[f64], _: f64, o: &mut [f64]) -> Result<()> {
+    ///         o[0] = th[0] * x[0];
+    ///         Ok(())
+    ///     }
+    /// }
+    /// impl ProcessJacobian<f64> for Decay {
+    ///     fn df_dx(&self, _: &[f64], th: &[f64], _: &[f64], _: f64, mut f: MatMut<'_, f64>) -> Result<()> {
+    ///         f[(0, 0)] = th[0];
+    ///         Ok(())
+    ///     }
+    /// }
+    /// impl ProcessParamJacobian<f64> for Decay {
+    ///     fn df_dtheta(&self, x: &[f64], _: &[f64], _: &[f64], _: f64, mut g: MatMut<'_, f64>) -> Result<()> {
+    ///         g[(0, 0)] = x[0];
+    ///         Ok(())
+    ///     }
+    ///     fn writes_every_jacobian_entry(&self) -> bool { true }
+    /// }
+    /// assert!(Decay.writes_every_jacobian_entry());
+    /// ```
+    fn writes_every_jacobian_entry(&self) -> bool {
+        false
+    }
 }
 
 /// The measurement model `y_k = h(x_k, θ)`.

@@ -34,6 +34,9 @@ struct Dense {
     h: Mat<f64>,
     e: Vec<f64>,
     a: f64,
+    /// What [`ProcessParamJacobian::writes_every_jacobian_entry`] says
+    /// (true of this model: both Jacobians are written in full).
+    writes_every_entry: bool,
 }
 
 impl Dense {
@@ -57,6 +60,7 @@ impl Dense {
             h,
             e,
             a: 0.05,
+            writes_every_entry: false,
         }
     }
     fn n(&self) -> usize {
@@ -128,6 +132,9 @@ impl ProcessParamJacobian<f64> for Dense {
             g[(i, 1)] = self.c[i];
         }
         Ok(())
+    }
+    fn writes_every_jacobian_entry(&self) -> bool {
+        self.writes_every_entry
     }
 }
 
@@ -365,6 +372,52 @@ fn check_dual<const N: usize, const M: usize>(seed: u64) {
                     k,
                     &flat(fast.measurement_noise()),
                     &flat(general.measurement_noise()),
+                );
+            }
+        }
+    }
+}
+
+/// A model that writes every Jacobian entry may say so, and the fixed-size
+/// dual EKF then does not zero the Jacobians before the model call: the
+/// filter must be the same to the bit, on every level and option set.
+#[test]
+fn skipping_the_jacobian_zero_fill_changes_nothing() {
+    const N: usize = 6;
+    const M: usize = 3;
+    let zeroed = Dense::new(N, M, 7);
+    let promised = Dense {
+        writes_every_entry: true,
+        ..zeroed.clone()
+    };
+    let run = data(&zeroed, 120, 8);
+    for (name, config) in dual_variants(N, M) {
+        for level in levels() {
+            let make = |model: &Dense| {
+                SmallDualEkf::<f64, Dense, ConstantParameters, N, 2, M>::new(
+                    model.clone(),
+                    config.clone(),
+                )
+                .unwrap()
+                .with_simd_level(level)
+                .unwrap()
+            };
+            let (mut a, mut b) = (make(&zeroed), make(&promised));
+            for (k, (u, y)) in run.iter().enumerate() {
+                let (ra, rb) = (a.step(u, 1.0, y).unwrap(), b.step(u, 1.0, y).unwrap());
+                let tag = format!("{name} {level:?} step {k}");
+                assert_eq!(ra.nis.to_bits(), rb.nis.to_bits(), "{tag} NIS");
+                assert_eq!(a.state(), b.state(), "{tag} x");
+                assert_eq!(a.params(), b.params(), "{tag} theta");
+                assert_eq!(
+                    flat(a.state_covariance()),
+                    flat(b.state_covariance()),
+                    "{tag} P_x"
+                );
+                assert_eq!(
+                    flat(a.param_covariance()),
+                    flat(b.param_covariance()),
+                    "{tag} P_theta"
                 );
             }
         }

@@ -437,9 +437,12 @@ where
         }
 
         // State prediction (Eqs. 21–22, 29), at the previous parameters:
-        // the map and both Jacobians in one model call (it may share work).
-        kernels::fill_zero(&mut ws.f);
-        kernels::fill_zero(&mut ws.f_theta);
+        // the map and both Jacobians in one model call (it may share work),
+        // into zeroed Jacobians unless the model writes every entry.
+        if !self.model.writes_every_jacobian_entry() {
+            kernels::fill_zero(&mut ws.f);
+            kernels::fill_zero(&mut ws.f_theta);
+        }
         self.model.predict_with_jacobians(
             &self.x,
             &self.theta,

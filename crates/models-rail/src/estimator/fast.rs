@@ -744,6 +744,12 @@ impl<const N: usize> ProcessParamJacobian<f64> for FastConicityModel<N> {
         Ok(())
     }
 
+    /// Both Jacobians are written as whole columns, from the table or from
+    /// the stages.
+    fn writes_every_jacobian_entry(&self) -> bool {
+        true
+    }
+
     /// One evaluation of the RK4 stages for the map and `∂x'/∂θ`, and `F`
     /// (which does not depend on them), instead of the stages twice.
     #[inline(always)]
