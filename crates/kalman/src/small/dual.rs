@@ -92,7 +92,9 @@ impl<T: Scalar, const N: usize, const P: usize, const MM: usize> Workspace<T, N,
     /// operations (the 4 × 4 LDLᵀ factor, the substitutions), and the
     /// two chains overlap in the CPU instead of following each other.
     /// Errors come in the order of running the two one after the other:
-    /// the state's first, then `∂h/∂θ`'s, then the parameters'.
+    /// the state's first, then `∂h/∂θ`'s, then the parameters'; nothing
+    /// is written before the last check. `P_x⁺` goes to `p_x_out`, or to
+    /// the workspace's `p_x_post` when it is `None`.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn corrections<K: Madd, M: MeasurementParamJacobian<T>>(
@@ -104,6 +106,7 @@ impl<T: Scalar, const N: usize, const P: usize, const MM: usize> Workspace<T, N,
         form: CovarianceUpdate,
         frozen: Option<&[bool; P]>,
         step: u64,
+        p_x_out: Option<&mut Cols<T, N, N>>,
     ) -> Result<UpdateStats<T>> {
         debug_assert_eq!(self.upd_theta.used, ma);
         let (ux, ut) = (&mut self.upd_x, &mut self.upd_theta);
@@ -137,13 +140,17 @@ impl<T: Scalar, const N: usize, const P: usize, const MM: usize> Workspace<T, N,
 
         let form_x = ux.gain::<K>(ma, form, None);
         let form_theta = ut.gain::<K>(ma, form, frozen);
+        let p_x_post = match p_x_out {
+            Some(p) => p,
+            None => &mut self.p_x_post,
+        };
         let stats = ux.posterior::<K>(
             ma,
             &self.x_prior,
             &self.p_x_prior,
             form_x,
             &mut self.x_post,
-            &mut self.p_x_post,
+            p_x_post,
         );
         ut.posterior::<K>(
             ma,
@@ -505,17 +512,23 @@ where
         ws.upd_x.select(&ws.innovation);
         ws.upd_theta.select(&ws.innovation);
 
-        // Both corrections (Eqs. 23–28, 31), side by side.
+        // Both corrections (Eqs. 23–28, 31), side by side. When nothing
+        // after them can fail (no covariance repair, no adaptive R), P_x⁺
+        // is written straight into the filter: the step stays atomic and
+        // saves copying 2 KiB (at n = 16) that the next step waits for.
         let frozen = self.any_frozen.then_some(&self.frozen_params);
         let (r_x, r_theta, form) = (&self.r_x, &self.r_theta, self.covariance_update);
+        let adapt_r = self.noise_adaptation.r_alpha();
+        let direct = self.repair_ws.is_none() && adapt_r.is_none();
+        let p_x_out = direct.then_some(&mut self.p_x);
         let used = ws.upd_x.used;
         let stats = if used == MM {
             // Every component used (the common case): the count is a
             // compile-time constant and the short loops over components
             // unroll.
-            ws.corrections::<K, M>(MM, &self.model, r_x, r_theta, form, frozen, step)?
+            ws.corrections::<K, M>(MM, &self.model, r_x, r_theta, form, frozen, step, p_x_out)?
         } else {
-            ws.corrections::<K, M>(used, &self.model, r_x, r_theta, form, frozen, step)?
+            ws.corrections::<K, M>(used, &self.model, r_x, r_theta, form, frozen, step, p_x_out)?
         };
         if let Some(b) = &self.bounds {
             b.clamp(&mut ws.theta_post);
@@ -550,7 +563,6 @@ where
                 }
                 None => false,
             };
-        let adapt_r = self.noise_adaptation.r_alpha();
         if adapt_r.is_some() && stats.dof > 0 {
             self.model
                 .measure(&ws.x_post, &ws.theta_post, &mut ws.residual)?;
@@ -583,7 +595,9 @@ where
         // Copies, not swaps: the posteriors are scratch (a swap of an
         // array is three copies).
         self.x = ws.x_post;
-        self.p_x = ws.p_x_post;
+        if !direct {
+            self.p_x = ws.p_x_post;
+        }
         self.theta = ws.theta_post;
         self.p_theta = ws.p_theta_post;
         if recurrent {
