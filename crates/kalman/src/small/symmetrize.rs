@@ -66,47 +66,57 @@ pub(crate) mod x86 {
 
     /// Transposes the 8 × 8 block whose columns are `r` (entry k of `r[c]`
     /// is row k, column c) into columns of the transpose.
-    #[inline]
-    #[target_feature(enable = "avx512f")]
-    fn transpose8(r: [__m512d; 8]) -> [__m512d; 8] {
-        // Pairs of columns interleaved within 128-bit lanes …
-        let t0 = _mm512_unpacklo_pd(r[0], r[1]);
-        let t1 = _mm512_unpackhi_pd(r[0], r[1]);
-        let t2 = _mm512_unpacklo_pd(r[2], r[3]);
-        let t3 = _mm512_unpackhi_pd(r[2], r[3]);
-        let t4 = _mm512_unpacklo_pd(r[4], r[5]);
-        let t5 = _mm512_unpackhi_pd(r[4], r[5]);
-        let t6 = _mm512_unpacklo_pd(r[6], r[7]);
-        let t7 = _mm512_unpackhi_pd(r[6], r[7]);
-        // … then 128-bit lanes of four columns (0x88: lanes 0, 2 of each
-        // source; 0xdd: lanes 1, 3) …
-        let u0 = _mm512_shuffle_f64x2::<0x88>(t0, t2);
-        let u1 = _mm512_shuffle_f64x2::<0x88>(t1, t3);
-        let u2 = _mm512_shuffle_f64x2::<0xdd>(t0, t2);
-        let u3 = _mm512_shuffle_f64x2::<0xdd>(t1, t3);
-        let u4 = _mm512_shuffle_f64x2::<0x88>(t4, t6);
-        let u5 = _mm512_shuffle_f64x2::<0x88>(t5, t7);
-        let u6 = _mm512_shuffle_f64x2::<0xdd>(t4, t6);
-        let u7 = _mm512_shuffle_f64x2::<0xdd>(t5, t7);
-        // … then of all eight.
-        [
-            _mm512_shuffle_f64x2::<0x88>(u0, u4),
-            _mm512_shuffle_f64x2::<0x88>(u1, u5),
-            _mm512_shuffle_f64x2::<0x88>(u2, u6),
-            _mm512_shuffle_f64x2::<0x88>(u3, u7),
-            _mm512_shuffle_f64x2::<0xdd>(u0, u4),
-            _mm512_shuffle_f64x2::<0xdd>(u1, u5),
-            _mm512_shuffle_f64x2::<0xdd>(u2, u6),
-            _mm512_shuffle_f64x2::<0xdd>(u3, u7),
-        ]
+    ///
+    /// # Safety
+    /// Only in code compiled with AVX-512 F (the x86 kernels below are
+    /// `inline(always)` into the step's AVX-512 copy, so that the vector
+    /// registers stay live across them: a call would spill them).
+    #[inline(always)]
+    unsafe fn transpose8(r: [__m512d; 8]) -> [__m512d; 8] {
+        // SAFETY: the caller's code has AVX-512 F (function docs).
+        unsafe {
+            // Pairs of columns interleaved within 128-bit lanes …
+            let t0 = _mm512_unpacklo_pd(r[0], r[1]);
+            let t1 = _mm512_unpackhi_pd(r[0], r[1]);
+            let t2 = _mm512_unpacklo_pd(r[2], r[3]);
+            let t3 = _mm512_unpackhi_pd(r[2], r[3]);
+            let t4 = _mm512_unpacklo_pd(r[4], r[5]);
+            let t5 = _mm512_unpackhi_pd(r[4], r[5]);
+            let t6 = _mm512_unpacklo_pd(r[6], r[7]);
+            let t7 = _mm512_unpackhi_pd(r[6], r[7]);
+            // … then 128-bit lanes of four columns (0x88: lanes 0, 2 of each
+            // source; 0xdd: lanes 1, 3) …
+            let u0 = _mm512_shuffle_f64x2::<0x88>(t0, t2);
+            let u1 = _mm512_shuffle_f64x2::<0x88>(t1, t3);
+            let u2 = _mm512_shuffle_f64x2::<0xdd>(t0, t2);
+            let u3 = _mm512_shuffle_f64x2::<0xdd>(t1, t3);
+            let u4 = _mm512_shuffle_f64x2::<0x88>(t4, t6);
+            let u5 = _mm512_shuffle_f64x2::<0x88>(t5, t7);
+            let u6 = _mm512_shuffle_f64x2::<0xdd>(t4, t6);
+            let u7 = _mm512_shuffle_f64x2::<0xdd>(t5, t7);
+            // … then of all eight.
+            [
+                _mm512_shuffle_f64x2::<0x88>(u0, u4),
+                _mm512_shuffle_f64x2::<0x88>(u1, u5),
+                _mm512_shuffle_f64x2::<0x88>(u2, u6),
+                _mm512_shuffle_f64x2::<0x88>(u3, u7),
+                _mm512_shuffle_f64x2::<0xdd>(u0, u4),
+                _mm512_shuffle_f64x2::<0xdd>(u1, u5),
+                _mm512_shuffle_f64x2::<0xdd>(u2, u6),
+                _mm512_shuffle_f64x2::<0xdd>(u3, u7),
+            ]
+        }
     }
 
     /// The 8 × 8 block at rows 8 bi.., columns 8 bj.. (functions, not
     /// closures: a closure is not compiled with the target features).
-    #[inline]
-    #[target_feature(enable = "avx512f")]
-    fn load8<const N: usize>(a: &Cols<f64, N, N>, bi: usize, bj: usize) -> [__m512d; 8] {
-        let mut v = [_mm512_setzero_pd(); 8];
+    ///
+    /// # Safety
+    /// As [`transpose8`].
+    #[inline(always)]
+    unsafe fn load8<const N: usize>(a: &Cols<f64, N, N>, bi: usize, bj: usize) -> [__m512d; 8] {
+        // SAFETY: the caller's code has AVX-512 F.
+        let mut v = [unsafe { _mm512_setzero_pd() }; 8];
         for (c, v) in v.iter_mut().enumerate() {
             let col = &a[8 * bj + c][8 * bi..8 * bi + 8];
             // SAFETY: `col` holds 8 f64 (the slice is bounds-checked).
@@ -115,9 +125,16 @@ pub(crate) mod x86 {
         v
     }
 
-    #[inline]
-    #[target_feature(enable = "avx512f")]
-    fn store8<const N: usize>(a: &mut Cols<f64, N, N>, bi: usize, bj: usize, v: [__m512d; 8]) {
+    ///
+    /// # Safety
+    /// As [`transpose8`].
+    #[inline(always)]
+    unsafe fn store8<const N: usize>(
+        a: &mut Cols<f64, N, N>,
+        bi: usize,
+        bj: usize,
+        v: [__m512d; 8],
+    ) {
         for (c, v) in v.into_iter().enumerate() {
             let col = &mut a[8 * bj + c][8 * bi..8 * bi + 8];
             // SAFETY: `col` holds 8 f64 (the slice is bounds-checked).
@@ -133,48 +150,56 @@ pub(crate) mod x86 {
         let half = _mm512_set1_pd(0.5);
         let (load, store) = (load8::<N>, store8::<N>);
         for bj in 0..nb {
-            // Diagonal block: off-diagonal entries averaged, the diagonal
-            // kept (column c keeps its entry c).
-            let b = load(a, bj, bj);
-            let bt = transpose8(b);
-            let mut s = b;
-            for c in 0..8 {
-                let avg = _mm512_mul_pd(_mm512_add_pd(b[c], bt[c]), half);
-                s[c] = _mm512_mask_blend_pd(!(1u8 << c), b[c], avg);
-            }
-            store(a, bj, bj, s);
-            for bi in (bj + 1)..nb {
-                // Lower block (bi, bj) and upper block (bj, bi).
-                let x = load(a, bi, bj);
-                let yt = transpose8(load(a, bj, bi));
-                let mut s = x;
+            // SAFETY: this function has AVX-512 F.
+            unsafe {
+                // Diagonal block: off-diagonal entries averaged, the diagonal
+                // kept (column c keeps its entry c).
+                let b = load(a, bj, bj);
+                let bt = transpose8(b);
+                let mut s = b;
                 for c in 0..8 {
-                    s[c] = _mm512_mul_pd(_mm512_add_pd(x[c], yt[c]), half);
+                    let avg = _mm512_mul_pd(_mm512_add_pd(b[c], bt[c]), half);
+                    s[c] = _mm512_mask_blend_pd(!(1u8 << c), b[c], avg);
                 }
-                store(a, bi, bj, s);
-                store(a, bj, bi, transpose8(s));
+                store(a, bj, bj, s);
+                for bi in (bj + 1)..nb {
+                    // Lower block (bi, bj) and upper block (bj, bi).
+                    let x = load(a, bi, bj);
+                    let yt = transpose8(load(a, bj, bi));
+                    let mut s = x;
+                    for c in 0..8 {
+                        s[c] = _mm512_mul_pd(_mm512_add_pd(x[c], yt[c]), half);
+                    }
+                    store(a, bi, bj, s);
+                    store(a, bj, bi, transpose8(s));
+                }
             }
         }
         scalar_pairs(a, 8 * nb);
     }
 
     /// The upper triangle copied onto the lower one, in 8 × 8 blocks.
-    #[inline]
-    #[target_feature(enable = "avx512f")]
-    pub(crate) fn mirror_avx512<const N: usize>(a: &mut Cols<f64, N, N>) {
+    ///
+    /// # Safety
+    /// As [`transpose8`]: only in code compiled with AVX-512 F.
+    #[inline(always)]
+    pub(crate) unsafe fn mirror_avx512<const N: usize>(a: &mut Cols<f64, N, N>) {
         let nb = N / 8;
         for bj in 0..nb {
-            // Diagonal block: column c takes rows below c from the
-            // transpose.
-            let b = load8(a, bj, bj);
-            let bt = transpose8(b);
-            let mut s = b;
-            for c in 0..8 {
-                s[c] = _mm512_mask_blend_pd(((0xffu16 << (c + 1)) & 0xff) as u8, b[c], bt[c]);
-            }
-            store8(a, bj, bj, s);
-            for bi in (bj + 1)..nb {
-                store8(a, bi, bj, transpose8(load8(a, bj, bi)));
+            // SAFETY: the caller's code has AVX-512 F (function docs).
+            unsafe {
+                // Diagonal block: column c takes rows below c from the
+                // transpose.
+                let b = load8(a, bj, bj);
+                let bt = transpose8(b);
+                let mut s = b;
+                for c in 0..8 {
+                    s[c] = _mm512_mask_blend_pd(((0xffu16 << (c + 1)) & 0xff) as u8, b[c], bt[c]);
+                }
+                store8(a, bj, bj, s);
+                for bi in (bj + 1)..nb {
+                    store8(a, bi, bj, transpose8(load8(a, bj, bi)));
+                }
             }
         }
         mirror_pairs(a, 8 * nb);
