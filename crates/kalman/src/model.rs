@@ -98,7 +98,8 @@ pub trait ProcessParamJacobian<T: Scalar>: Process<T> {
 
     /// The prediction and both process Jacobians at one point, in one
     /// call: `x_next = f(x, θ, u, Δt)`, `f_x = ∂f/∂x`, `f_theta = ∂f/∂θ`
-    /// (both zeroed on entry).
+    /// (both zeroed on entry, unless the model says it
+    /// [writes every entry](Self::writes_every_jacobian_entry)).
     ///
     /// The fixed-size dual EKF ([`SmallDualEkf`](crate::small::SmallDualEkf))
     /// calls this instead of the three methods. The default calls
