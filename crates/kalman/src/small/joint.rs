@@ -27,6 +27,11 @@ struct Joint<M, PP, const N: usize> {
     inputs: usize,
 }
 
+// The wrapper's methods are `inline(always)`, like the user model's
+// methods should be: the joint EKF's step is compiled per SIMD level, and a
+// model call left out of line runs as baseline x86-64 code (no AVX, no
+// FMA; a model that uses `mul_add`, like the rail step table, then calls
+// a software routine per term: 3× slower steps were measured).
 impl<T: Scalar, M: Process<T>, PP: ParameterProcess<T>, const N: usize> Process<T>
     for Joint<M, PP, N>
 {
@@ -37,7 +42,7 @@ impl<T: Scalar, M: Process<T>, PP: ParameterProcess<T>, const N: usize> Process<
             inputs: self.inputs,
         }
     }
-    #[inline]
+    #[inline(always)]
     fn predict(&self, z: &[T], _: &[T], u: &[T], dt: T, out: &mut [T]) -> Result<()> {
         let (x, theta) = z.split_at(N);
         let (ox, ot) = out.split_at_mut(N);
@@ -52,7 +57,7 @@ where
     M: ProcessJacobian<T> + ProcessParamJacobian<T>,
     PP: ParameterProcessJacobian<T>,
 {
-    #[inline]
+    #[inline(always)]
     fn df_dx(&self, z: &[T], _: &[T], u: &[T], dt: T, f: MatMut<'_, T>) -> Result<()> {
         let (x, theta) = z.split_at(N);
         let (top, bottom) = f.split_at_row_mut(N);
@@ -68,7 +73,7 @@ impl<T: Scalar, M: Measurement<T>, PP, const N: usize> Measurement<T> for Joint<
     fn measurement_dim(&self) -> usize {
         self.model.measurement_dim()
     }
-    #[inline]
+    #[inline(always)]
     fn measure(&self, z: &[T], _: &[T], y: &mut [T]) -> Result<()> {
         let (x, theta) = z.split_at(N);
         self.model.measure(x, theta, y)
@@ -80,7 +85,7 @@ where
     T: Scalar,
     M: MeasurementJacobian<T> + MeasurementParamJacobian<T>,
 {
-    #[inline]
+    #[inline(always)]
     fn dh_dx(&self, z: &[T], _: &[T], h: MatMut<'_, T>) -> Result<()> {
         let (x, theta) = z.split_at(N);
         let (h_x, h_t) = h.split_at_col_mut(N);

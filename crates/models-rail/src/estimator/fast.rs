@@ -76,6 +76,14 @@ pub type BoxedFilter = Box<dyn ParameterEstimator<f64> + Send>;
 /// It implements the `kalman` model traits like [`DiscreteModel`] and gives
 /// the same values to rounding.
 ///
+/// Its methods are `inline(always)`, to be compiled into the vector code
+/// of the filter step that calls them. On a CPU with FMA the tabulated
+/// map ([`Self::with_step`]) forms its sums with `f64::mul_add`: inside
+/// the fixed-size filters' AVX2/AVX-512 steps that is one instruction per
+/// term, but code compiled for baseline x86-64 (a caller of your own, or a
+/// wrapper that is not inlined) pays a library call per term, several
+/// times the cost of the whole model call.
+///
 /// # Example
 /// ```
 /// use kalman::{Process, ProcessJacobian};
