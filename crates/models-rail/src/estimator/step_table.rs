@@ -83,7 +83,7 @@ pub(crate) struct StepTable<const N: usize> {
 }
 
 /// Whether this CPU executes `f64::mul_add` as one instruction. Without it
-/// `mul_add` is a call to the C library's `fma`, many times slower than a
+/// `mul_add` is a call to a software `fma` routine, many times slower than a
 /// multiply and an add, so the table then uses those.
 fn fma_available() -> bool {
     #[cfg(target_arch = "x86_64")]
