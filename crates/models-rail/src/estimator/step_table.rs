@@ -411,14 +411,27 @@ mod tests {
     /// `Â = λ₁ e₀e₁ᵀ + λ₂ e₁e₂ᵀ` (Â₀ = 0): `Â² = λ₁λ₂ e₀e₂ᵀ`, `Â³ = 0`, so
     /// RK4 gives exactly `T = I + hÂ + (h²/2) λ₁λ₂ e₀e₂ᵀ`, a mixed
     /// quadratic term on an x column. The table must reproduce `T`, the
-    /// map and both parameter derivatives in closed form.
+    /// map and both parameter derivatives in closed form, with fused
+    /// multiply–adds and with separate multiplies and adds (the arithmetic
+    /// of a CPU without FMA).
     #[test]
     fn a_mixed_quadratic_term_matches_the_closed_form() {
         let h = 0.1;
         let entries = [(0, 1, 0, 1.0), (1, 2, 1, 1.0)];
-        let t = StepTable::<3>::new(&[[0.0; 3]; 3], &entries, &[h / 4.0, h / 3.0, h / 2.0, h], h)
-            .expect("degree two");
-        assert_eq!(t.monomial_end, [0, 1, 1], "one λ₁λ₂ term, no squares");
+        let table =
+            StepTable::<3>::new(&[[0.0; 3]; 3], &entries, &[h / 4.0, h / 3.0, h / 2.0, h], h)
+                .expect("degree two");
+        assert_eq!(table.monomial_end, [0, 1, 1], "one λ₁λ₂ term, no squares");
+        for fused in [true, false] {
+            let t = StepTable {
+                fused,
+                ..table.clone()
+            };
+            check_mixed_chain(&t, h);
+        }
+    }
+
+    fn check_mixed_chain(t: &StepTable<3>, h: f64) {
         let (l0, l1) = (0.3, -0.7);
         let theta = [l0, l1];
         let mut f = faer::Mat::<f64>::zeros(3, 3);
