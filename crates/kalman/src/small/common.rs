@@ -112,5 +112,5 @@ pub(crate) fn from_data<T: Scalar, const R: usize, const C: usize>(
     for (j, col) in a.iter_mut().enumerate() {
         col.copy_from_slice(&src.data[j * R..(j + 1) * R]);
     }
-    Ok(a)
+    Ok(Cols(a))
 }

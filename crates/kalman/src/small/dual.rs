@@ -76,7 +76,7 @@ impl<T: Scalar, const N: usize, const P: usize, const MM: usize> Workspace<T, N,
             yhat: [T::zero(); MM],
             innovation: [T::nan(); MM],
             residual: [T::zero(); MM],
-            s_full: [[T::nan(); MM]; MM],
+            s_full: Cols([[T::nan(); MM]; MM]),
             upd_x: SmallUpdate::new(),
             upd_theta: SmallUpdate::without_stats(),
         }
@@ -121,10 +121,10 @@ impl<T: Scalar, const N: usize, const P: usize, const MM: usize> Workspace<T, N,
         )?;
         let w_prior = &self.w_prior;
         kernels::axpy_columns::<K, T, MM>(
-            &mut self.h_theta,
+            &mut self.h_theta[..],
             Init::InPlace,
             T::one(),
-            &self.h,
+            &self.h[..],
             N,
             P,
             |k, c| w_prior[c][k],
@@ -477,10 +477,10 @@ where
         if recurrent {
             let w = &self.w;
             kernels::axpy_columns::<K, T, N>(
-                &mut ws.w_prior,
-                Init::From(&ws.f_theta),
+                &mut ws.w_prior[..],
+                Init::From(&ws.f_theta[..]),
                 T::one(),
-                &ws.f,
+                &ws.f[..],
                 N,
                 P,
                 |k, c| w[c][k],

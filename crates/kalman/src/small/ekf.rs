@@ -46,7 +46,7 @@ impl<T: Scalar, const N: usize, const MM: usize> Workspace<T, N, MM> {
             yhat: [T::zero(); MM],
             innovation: [T::nan(); MM],
             residual: [T::zero(); MM],
-            s_full: [[T::nan(); MM]; MM],
+            s_full: Cols([[T::nan(); MM]; MM]),
             upd: SmallUpdate::new(),
         }
     }

@@ -14,13 +14,37 @@ use faer::{MatMut, MatRef};
 use super::dispatch::Madd;
 use crate::Scalar;
 
-/// A column-major `R × C` matrix.
-pub(crate) type Cols<T, const R: usize, const C: usize> = [[T; R]; C];
+/// A column-major `R × C` matrix (`[[T; R]; C]`, which it dereferences
+/// to) starting on a 64-byte boundary.
+///
+/// The step's vector loads and stores move whole columns: at n = 16 a
+/// column is two cache lines, and one AVX-512 access each when the matrix
+/// starts on a line. On the allocator's 16-byte alignment three placements
+/// in four split every access across two lines, and the rail dual EKF
+/// step took 3–6 % longer (`docs/performance.md`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(64))]
+pub(crate) struct Cols<T, const R: usize, const C: usize>(pub [[T; R]; C]);
+
+impl<T, const R: usize, const C: usize> std::ops::Deref for Cols<T, R, C> {
+    type Target = [[T; R]; C];
+    #[inline(always)]
+    fn deref(&self) -> &Self::Target {
+        &self.0
+    }
+}
+
+impl<T, const R: usize, const C: usize> std::ops::DerefMut for Cols<T, R, C> {
+    #[inline(always)]
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        &mut self.0
+    }
+}
 
 /// A zero matrix.
 #[inline(always)]
 pub(crate) fn zeros<T: Scalar, const R: usize, const C: usize>() -> Cols<T, R, C> {
-    [[T::zero(); R]; C]
+    Cols([[T::zero(); R]; C])
 }
 
 /// A faer view of an array matrix (for the model traits and accessors).
@@ -216,15 +240,15 @@ fn upper_chunks<K: Madd, T: Scalar, const N: usize, const CH: usize>(
         // Rows r0 .. r0 + CH hold upper-triangle entries in columns ≥ r0.
         let mut j = r0;
         while j + 8 <= N {
-            chunk_block::<K, T, N, CH, 8>(out, r0, j, init, alpha, a, kn, coef);
+            chunk_block::<K, T, N, CH, 8>(&mut out[..], r0, j, init, alpha, a, kn, coef);
             j += 8;
         }
         while j + 4 <= N {
-            chunk_block::<K, T, N, CH, 4>(out, r0, j, init, alpha, a, kn, coef);
+            chunk_block::<K, T, N, CH, 4>(&mut out[..], r0, j, init, alpha, a, kn, coef);
             j += 4;
         }
         while j < N {
-            chunk_block::<K, T, N, CH, 1>(out, r0, j, init, alpha, a, kn, coef);
+            chunk_block::<K, T, N, CH, 1>(&mut out[..], r0, j, init, alpha, a, kn, coef);
             j += 1;
         }
     }
@@ -264,7 +288,9 @@ pub(crate) fn mul_nn<K: Madd, T: Scalar, const R: usize, const I: usize, const C
     a: &Cols<T, R, I>,
     b: &Cols<T, I, C>,
 ) {
-    axpy_columns::<K, T, R>(out, Init::Zero, T::one(), a, I, C, |k, j| b[j][k]);
+    axpy_columns::<K, T, R>(&mut out[..], Init::Zero, T::one(), &a[..], I, C, |k, j| {
+        b[j][k]
+    });
 }
 
 /// `out = c + a · bᵀ` (`a`: R × I, `b`: C × I, `c`: R × C).
@@ -275,7 +301,15 @@ pub(crate) fn mul_nt_add<K: Madd, T: Scalar, const R: usize, const I: usize, con
     a: &Cols<T, R, I>,
     b: &Cols<T, C, I>,
 ) {
-    axpy_columns::<K, T, R>(out, Init::From(c), T::one(), a, I, C, |k, j| b[k][j]);
+    axpy_columns::<K, T, R>(
+        &mut out[..],
+        Init::From(&c[..]),
+        T::one(),
+        &a[..],
+        I,
+        C,
+        |k, j| b[k][j],
+    );
 }
 
 /// `P⁻ = F P Fᵀ + Q` (paper Eq. 22), symmetrised; `fp` is scratch.
@@ -293,7 +327,9 @@ pub(crate) fn predict_covariance<K: Madd, T: Scalar, const N: usize>(
     mul_nn::<K, T, N, N, N>(fp, f, p);
     if upper_fits::<K, N>() {
         // The result is symmetric: its upper triangle, mirrored.
-        axpy_upper::<K, T, N>(out, Init::From(q), T::one(), fp, N, |k, j| f[k][j]);
+        axpy_upper::<K, T, N>(out, Init::From(&q[..]), T::one(), &fp[..], N, |k, j| {
+            f[k][j]
+        });
         K::mirror_upper(out);
     } else {
         mul_nt_add::<K, T, N, N, N>(out, q, fp, f);

@@ -294,7 +294,7 @@ pub(crate) mod tests {
     /// for the kernels' tests).
     pub(crate) fn matrix<const N: usize>(seed: u64) -> Cols<f64, N, N> {
         let mut s = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
-        std::array::from_fn(|_| {
+        Cols(std::array::from_fn(|_| {
             std::array::from_fn(|_| {
                 s ^= s << 13;
                 s ^= s >> 7;
@@ -302,14 +302,14 @@ pub(crate) mod tests {
                 let m = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
                 m * 10f64.powi((s % 7) as i32 - 3)
             })
-        })
+        }))
     }
 
     fn check<const N: usize>() {
         for seed in 0..5 {
             let a = matrix::<N>(seed + 1);
             // The definition, entry by entry.
-            let want: Cols<f64, N, N> = std::array::from_fn(|j| {
+            let want: Cols<f64, N, N> = Cols(std::array::from_fn(|j| {
                 std::array::from_fn(|i| {
                     if i == j {
                         a[j][i]
@@ -317,7 +317,7 @@ pub(crate) mod tests {
                         (a[j][i] + a[i][j]) * 0.5
                     }
                 })
-            });
+            }));
             let mut s = a;
             scalar_pairs(&mut s, 0);
             assert_eq!(s, want, "scalar, n = {N}");
@@ -341,8 +341,9 @@ pub(crate) mod tests {
 
     fn check_mirror<const N: usize>() {
         let a = matrix::<N>(7);
-        let want: Cols<f64, N, N> =
-            std::array::from_fn(|j| std::array::from_fn(|i| if i > j { a[i][j] } else { a[j][i] }));
+        let want: Cols<f64, N, N> = Cols(std::array::from_fn(|j| {
+            std::array::from_fn(|i| if i > j { a[i][j] } else { a[j][i] })
+        }));
         let mut s = a;
         mirror_pairs(&mut s, 0);
         assert_eq!(s, want, "scalar mirror, n = {N}");

@@ -69,15 +69,15 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
             active: [0; MM],
             used: 0,
             d: [T::zero(); MM],
-            ht: [[T::zero(); N]; MM],
-            u: [[T::zero(); N]; MM],
-            s: [[T::zero(); MM]; MM],
-            l: [[T::zero(); MM]; MM],
-            ld: [[T::zero(); MM]; MM],
+            ht: Cols([[T::zero(); N]; MM]),
+            u: Cols([[T::zero(); N]; MM]),
+            s: Cols([[T::zero(); MM]; MM]),
+            l: Cols([[T::zero(); MM]; MM]),
+            ld: Cols([[T::zero(); MM]; MM]),
             pivot: [T::zero(); MM],
             inv_pivot: [T::zero(); MM],
-            k: [[T::zero(); N]; MM],
-            w: [[T::zero(); N]; MM],
+            k: Cols([[T::zero(); N]; MM]),
+            w: Cols([[T::zero(); N]; MM]),
             stats: true,
         }
     }
@@ -186,9 +186,15 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
             }
         }
         // U = P Hᵀ, column a = Σ_j P[:, j] H[a, j].
-        axpy_columns::<K, T, N>(&mut self.u, Init::Zero, T::one(), p_prior, N, ma, |j, a| {
-            self.ht[a][j]
-        });
+        axpy_columns::<K, T, N>(
+            &mut self.u[..],
+            Init::Zero,
+            T::one(),
+            &p_prior[..],
+            N,
+            ma,
+            |j, a| self.ht[a][j],
+        );
         // S = H U + R (paper Eq. 23's bracket), column b of the used
         // block from the full column R[:, b] + Σ_j H[:, j] U[j, b]: MM-vector
         // multiply-adds over the columns of H (one vector operation per
@@ -362,33 +368,50 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
         let one = T::one();
         let upper = upper_fits::<K, N>();
         if upper {
-            axpy_upper::<K, T, N>(p_post, Init::From(p_prior), -one, &self.k, ma, |a, j| {
-                self.u[a][j]
-            });
+            axpy_upper::<K, T, N>(
+                p_post,
+                Init::From(&p_prior[..]),
+                -one,
+                &self.k[..],
+                ma,
+                |a, j| self.u[a][j],
+            );
         } else {
-            axpy_columns::<K, T, N>(p_post, Init::From(p_prior), -one, &self.k, ma, N, |a, j| {
-                self.u[a][j]
-            });
+            axpy_columns::<K, T, N>(
+                &mut p_post[..],
+                Init::From(&p_prior[..]),
+                -one,
+                &self.k[..],
+                ma,
+                N,
+                |a, j| self.u[a][j],
+            );
         }
         if form == CovarianceUpdate::Joseph {
             // W = T Hᵀ − K R = U − K S (module docs), then P⁺ −= W Kᵀ.
             axpy_columns::<K, T, N>(
-                &mut self.w,
-                Init::From(&self.u),
+                &mut self.w[..],
+                Init::From(&self.u[..]),
                 -one,
-                &self.k,
+                &self.k[..],
                 ma,
                 ma,
                 |b, a| self.s[a][b],
             );
             if upper {
-                axpy_upper::<K, T, N>(p_post, Init::InPlace, -one, &self.w, ma, |a, j| {
+                axpy_upper::<K, T, N>(p_post, Init::InPlace, -one, &self.w[..], ma, |a, j| {
                     self.k[a][j]
                 });
             } else {
-                axpy_columns::<K, T, N>(p_post, Init::InPlace, -one, &self.w, ma, N, |a, j| {
-                    self.k[a][j]
-                });
+                axpy_columns::<K, T, N>(
+                    &mut p_post[..],
+                    Init::InPlace,
+                    -one,
+                    &self.w[..],
+                    ma,
+                    N,
+                    |a, j| self.k[a][j],
+                );
             }
         }
         if upper {
