@@ -104,15 +104,18 @@ pub type BoxedFilter = Box<dyn ParameterEstimator<f64> + Send>;
 /// # Ok::<(), models_rail::RailError>(())
 /// ```
 #[derive(Debug, Clone)]
+#[repr(C, align(64))]
 pub struct FastConicityModel<const N: usize> {
-    how: Discretisation,
-    alignment: AlignmentModel,
     /// A at λ = 0, column-major.
     a0: [[f64; N]; N],
     /// The identity, column-major: added as whole columns, because adding
     /// 1 at the run-time index j of a column just stored makes the next
     /// vector load of that column wait for the store (a forwarding stall).
     eye: [[f64; N]; N],
+    /// H (4 × N), column-major.
+    h: [[f64; N_MEASUREMENTS]; N],
+    how: Discretisation,
+    alignment: AlignmentModel,
     /// Rows of the non-zeros of A(λ) per column (λ entries included).
     rows: [[u8; N]; N],
     counts: [u8; N],
@@ -131,8 +134,6 @@ pub struct FastConicityModel<const N: usize> {
     lambda_count: usize,
     /// `2 f11 b0 / (r0 I_w)`.
     gain: f64,
-    /// H (4 × N), column-major.
-    h: [[f64; N_MEASUREMENTS]; N],
     /// The discrete map tabulated for one step ([`Self::with_step`]).
     table: Option<StepTable<N>>,
 }

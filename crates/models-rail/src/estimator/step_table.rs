@@ -54,18 +54,24 @@ pub(crate) struct QuadraticColumn<const N: usize> {
 
 /// The discrete map `z' = T(λ) z` of a step of size `h` (module docs),
 /// column-major, split into the columns acting on x and on u.
+///
+/// The matrices come first and the table starts on a 64-byte boundary
+/// (`repr(C, align(64))`), so that at n = 16 every column the step loads
+/// as a vector starts on a cache line (as the filters' matrices,
+/// `kalman`'s fixed-size path).
 #[derive(Debug, Clone)]
+#[repr(C, align(64))]
 pub(crate) struct StepTable<const N: usize> {
-    /// The step the table is for (s).
-    pub h: f64,
     /// `T` at λ = 0, columns acting on x.
     pub f0: [[f64; N]; N],
-    /// `T` at λ = 0, columns acting on u.
-    pub f0_u: [[f64; N]; 2],
     /// `∂T/∂λ_p` at λ = 0, columns acting on x.
     pub d: [[[f64; N]; N]; 2],
+    /// `T` at λ = 0, columns acting on u.
+    pub f0_u: [[f64; N]; 2],
     /// `∂T/∂λ_p` at λ = 0, columns acting on u.
     pub d_u: [[[f64; N]; 2]; 2],
+    /// The step the table is for (s).
+    pub h: f64,
     /// The quadratic terms (the first `monomial_end[2]` are used),
     /// grouped by monomial: λ₁² before `monomial_end[0]`, then λ₁λ₂
     /// before `monomial_end[1]`, then λ₂².
