@@ -237,6 +237,21 @@ pub trait ParameterProcess<T: Scalar> {
         dt: T,
         theta_next: &mut [T],
     ) -> Result<()>;
+
+    /// Whether this process keeps the parameters as they are at every
+    /// step (`θ_k|k-1 = θ_{k-1}`, paper Eq. 33: `∂f_θ/∂θ = I`,
+    /// `∂f_θ/∂x = 0`). The fixed-size dual EKF then skips both calls and
+    /// forms `P_θ⁻ = P_θ + Q_θ` directly, the same values as `I P_θ Iᵀ + Q_θ`
+    /// (products with exact ones and zeros). The default, `false`, is
+    /// always right; a process that says `true` must predict exactly so.
+    ///
+    /// ```
+    /// use kalman::{ConstantParameters, ParameterProcess};
+    /// assert!(ParameterProcess::<f64>::is_constant(&ConstantParameters));
+    /// ```
+    fn is_constant(&self) -> bool {
+        false
+    }
 }
 
 /// The Jacobians of a [`ParameterProcess`].
@@ -262,6 +277,10 @@ impl<T: Scalar> ParameterProcess<T> for ConstantParameters {
     fn predict_theta(&self, _x: &[T], theta: &[T], _u: &[T], _dt: T, out: &mut [T]) -> Result<()> {
         out.copy_from_slice(theta);
         Ok(())
+    }
+    #[inline]
+    fn is_constant(&self) -> bool {
+        true
     }
 }
 

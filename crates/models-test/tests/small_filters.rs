@@ -11,7 +11,8 @@ use kalman::{
     Bounds, ConstantParameters, CovarianceRepair, CovarianceUpdate, Dims, DualEkf, DualEkfConfig,
     Ekf, EkfConfig, JointEkf, JointEkfConfig, KalmanError, Measurement, MeasurementJacobian,
     MeasurementParamJacobian, NisWindowConfig, NoiseAdaptation, ParamJacobianMode,
-    ParameterEstimator, Process, ProcessJacobian, ProcessParamJacobian, StepReport, diag,
+    ParameterEstimator, ParameterProcess, ParameterProcessJacobian, Process, ProcessJacobian,
+    ProcessParamJacobian, Result, StepReport, diag,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -403,6 +404,93 @@ fn skipping_the_jacobian_zero_fill_changes_nothing() {
                 .unwrap()
             };
             let (mut a, mut b) = (make(&zeroed), make(&promised));
+            for (k, (u, y)) in run.iter().enumerate() {
+                let (ra, rb) = (a.step(u, 1.0, y).unwrap(), b.step(u, 1.0, y).unwrap());
+                let tag = format!("{name} {level:?} step {k}");
+                assert_eq!(ra.nis.to_bits(), rb.nis.to_bits(), "{tag} NIS");
+                assert_eq!(a.state(), b.state(), "{tag} x");
+                assert_eq!(a.params(), b.params(), "{tag} theta");
+                assert_eq!(
+                    flat(a.state_covariance()),
+                    flat(b.state_covariance()),
+                    "{tag} P_x"
+                );
+                assert_eq!(
+                    flat(a.param_covariance()),
+                    flat(b.param_covariance()),
+                    "{tag} P_theta"
+                );
+            }
+        }
+    }
+}
+
+/// Constant parameters that do not say so: the filter calls them and
+/// forms `I P_θ Iᵀ + Q_θ`.
+#[derive(Debug, Clone, Copy)]
+struct UndeclaredConstant;
+
+impl ParameterProcess<f64> for UndeclaredConstant {
+    fn predict_theta(
+        &self,
+        _: &[f64],
+        theta: &[f64],
+        _: &[f64],
+        _: f64,
+        out: &mut [f64],
+    ) -> Result<()> {
+        out.copy_from_slice(theta);
+        Ok(())
+    }
+}
+
+impl ParameterProcessJacobian<f64> for UndeclaredConstant {
+    fn jacobians(
+        &self,
+        _: &[f64],
+        _: &[f64],
+        _: &[f64],
+        _: f64,
+        mut d_theta: MatMut<'_, f64>,
+        _: MatMut<'_, f64>,
+    ) -> Result<()> {
+        for i in 0..d_theta.nrows() {
+            d_theta[(i, i)] = 1.0;
+        }
+        Ok(())
+    }
+}
+
+/// [`ConstantParameters`] says it is constant, and the fixed-size dual EKF
+/// then skips the parameter process (θ⁻ = θ, P_θ⁻ = P_θ + Q_θ): the filter
+/// must be the same to the bit as with the calls, on every level and
+/// option set.
+#[test]
+fn skipping_the_constant_parameter_process_changes_nothing() {
+    const N: usize = 6;
+    const M: usize = 3;
+    let model = Dense::new(N, M, 9);
+    let run = data(&model, 120, 10);
+    assert!(ParameterProcess::<f64>::is_constant(&ConstantParameters));
+    assert!(!ParameterProcess::<f64>::is_constant(&UndeclaredConstant));
+    for (name, config) in dual_variants(N, M) {
+        for level in levels() {
+            let mut a = SmallDualEkf::<f64, Dense, _, N, 2, M>::with_parameter_process(
+                model.clone(),
+                UndeclaredConstant,
+                config.clone(),
+            )
+            .unwrap()
+            .with_simd_level(level)
+            .unwrap();
+            let mut b = SmallDualEkf::<f64, Dense, _, N, 2, M>::with_parameter_process(
+                model.clone(),
+                ConstantParameters,
+                config.clone(),
+            )
+            .unwrap()
+            .with_simd_level(level)
+            .unwrap();
             for (k, (u, y)) in run.iter().enumerate() {
                 let (ra, rb) = (a.step(u, 1.0, y).unwrap(), b.step(u, 1.0, y).unwrap());
                 let tag = format!("{name} {level:?} step {k}");

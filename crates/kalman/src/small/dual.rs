@@ -412,33 +412,43 @@ where
         let recurrent = self.mode == ParamJacobianMode::Recurrent;
         let ws = &mut self.ws;
 
-        // Parameter prediction (Eqs. 19–20).
-        self.param_process
-            .predict_theta(&self.x, &self.theta, u, dt, &mut ws.theta_prior)?;
-        check_finite("parameter process output", &ws.theta_prior)?;
-        kernels::fill_zero(&mut ws.f_tt);
-        kernels::fill_zero(&mut ws.f_tx);
-        self.param_process.jacobians(
-            &self.x,
-            &self.theta,
-            u,
-            dt,
-            kernels::view_mut(&mut ws.f_tt),
-            kernels::view_mut(&mut ws.f_tx),
-        )?;
-        if let Some(index) = kernels::first_bad_row(&ws.f_tt) {
-            return Err(KalmanError::NonFinite {
-                what: "parameter process Jacobian",
-                index,
-            });
+        // Parameter prediction (Eqs. 19–20); for constant parameters
+        // (Eq. 33) without the calls: θ⁻ = θ, P_θ⁻ = P_θ + Q_θ.
+        if self.param_process.is_constant() {
+            ws.theta_prior = self.theta;
+            kernels::predict_covariance_identity::<K, T, P>(
+                &self.p_theta,
+                &self.q_theta,
+                &mut ws.p_theta_prior,
+            );
+        } else {
+            self.param_process
+                .predict_theta(&self.x, &self.theta, u, dt, &mut ws.theta_prior)?;
+            check_finite("parameter process output", &ws.theta_prior)?;
+            kernels::fill_zero(&mut ws.f_tt);
+            kernels::fill_zero(&mut ws.f_tx);
+            self.param_process.jacobians(
+                &self.x,
+                &self.theta,
+                u,
+                dt,
+                kernels::view_mut(&mut ws.f_tt),
+                kernels::view_mut(&mut ws.f_tx),
+            )?;
+            if let Some(index) = kernels::first_bad_row(&ws.f_tt) {
+                return Err(KalmanError::NonFinite {
+                    what: "parameter process Jacobian",
+                    index,
+                });
+            }
+            kernels::predict_covariance::<K, T, P>(
+                &ws.f_tt,
+                &self.p_theta,
+                &self.q_theta,
+                &mut ws.ftp,
+                &mut ws.p_theta_prior,
+            );
         }
-        kernels::predict_covariance::<K, T, P>(
-            &ws.f_tt,
-            &self.p_theta,
-            &self.q_theta,
-            &mut ws.ftp,
-            &mut ws.p_theta_prior,
-        );
         if let Some(b) = &self.bounds {
             b.clamp(&mut ws.theta_prior);
         }

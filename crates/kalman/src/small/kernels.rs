@@ -337,6 +337,26 @@ pub(crate) fn predict_covariance<K: Madd, T: Scalar, const N: usize>(
     }
 }
 
+/// [`predict_covariance`] for `F = I`: `P⁻ = P + Q`, finished as there
+/// (the same bits: the products with exact ones and zeros add nothing).
+#[inline(always)]
+pub(crate) fn predict_covariance_identity<K: Madd, T: Scalar, const N: usize>(
+    p: &Cols<T, N, N>,
+    q: &Cols<T, N, N>,
+    out: &mut Cols<T, N, N>,
+) {
+    for ((o, pc), qc) in out.iter_mut().zip(p.iter()).zip(q.iter()) {
+        for ((o, &pv), &qv) in o.iter_mut().zip(pc).zip(qc) {
+            *o = qv + pv;
+        }
+    }
+    if upper_fits::<K, N>() {
+        K::mirror_upper(out);
+    } else {
+        K::symmetrize(out);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::dispatch::{Fused256, Fused512, Plain};
@@ -377,6 +397,47 @@ mod tests {
 
     fn symmetrize_plain<const N: usize>(a: &mut Cols<f64, N, N>) {
         super::super::symmetrize::scalar_pairs(a, 0);
+    }
+
+    /// `P + Q` against the product with `F = I`, bit for bit, with a `Q`
+    /// that is not exactly symmetric (the symmetrising levels average).
+    fn identity_prediction_is_the_product<K: Madd, const N: usize>() {
+        let mut p = matrix::<N>(4);
+        symmetrize_plain(&mut p);
+        let q = matrix::<N>(5);
+        let f = Cols(std::array::from_fn(|j| {
+            std::array::from_fn(|i| if i == j { 1.0 } else { 0.0 })
+        }));
+        let (mut fp, mut want, mut got) = (zeros(), zeros(), zeros());
+        predict_covariance::<K, f64, N>(&f, &p, &q, &mut fp, &mut want);
+        predict_covariance_identity::<K, f64, N>(&p, &q, &mut got);
+        for j in 0..N {
+            for i in 0..N {
+                assert_eq!(
+                    got[j][i].to_bits(),
+                    want[j][i].to_bits(),
+                    "({i}, {j}), n = {N}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_identity_prediction_is_the_product_on_every_level() {
+        identity_prediction_is_the_product::<Plain, 2>();
+        identity_prediction_is_the_product::<Plain, 5>();
+        identity_prediction_is_the_product::<Plain, 16>();
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                identity_prediction_is_the_product::<Fused256, 2>();
+                identity_prediction_is_the_product::<Fused256, 16>();
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                identity_prediction_is_the_product::<Fused512, 2>();
+                identity_prediction_is_the_product::<Fused512, 16>();
+            }
+        }
     }
 
     #[test]

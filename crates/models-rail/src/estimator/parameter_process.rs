@@ -118,6 +118,11 @@ impl ParameterProcess<f64> for RailParameterProcess {
         }
         Ok(())
     }
+    /// True for [`Self::Constant`] (paper Eq. 33).
+    #[inline]
+    fn is_constant(&self) -> bool {
+        matches!(self, Self::Constant)
+    }
 }
 
 impl ParameterProcessJacobian<f64> for RailParameterProcess {
