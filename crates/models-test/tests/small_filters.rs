@@ -379,6 +379,33 @@ fn check_dual<const N: usize, const M: usize>(seed: u64) {
     }
 }
 
+/// Steps two filters on the same data and asserts that they stay the same
+/// to the bit (NIS, x, θ, P_x, P_θ) after every step.
+fn assert_same_runs(
+    tag: &str,
+    a: &mut impl ParameterEstimator<f64>,
+    b: &mut impl ParameterEstimator<f64>,
+    run: &[([f64; 1], Vec<f64>)],
+) {
+    for (k, (u, y)) in run.iter().enumerate() {
+        let (ra, rb) = (a.step(u, 1.0, y).unwrap(), b.step(u, 1.0, y).unwrap());
+        let tag = format!("{tag} step {k}");
+        assert_eq!(ra.nis.to_bits(), rb.nis.to_bits(), "{tag} NIS");
+        assert_eq!(a.state(), b.state(), "{tag} x");
+        assert_eq!(a.params(), b.params(), "{tag} theta");
+        assert_eq!(
+            flat(a.state_covariance()),
+            flat(b.state_covariance()),
+            "{tag} P_x"
+        );
+        assert_eq!(
+            flat(a.param_covariance()),
+            flat(b.param_covariance()),
+            "{tag} P_theta"
+        );
+    }
+}
+
 /// A model that writes every Jacobian entry may say so, and the fixed-size
 /// dual EKF then does not zero the Jacobians before the model call: the
 /// filter must be the same to the bit, on every level and option set.
@@ -404,23 +431,7 @@ fn skipping_the_jacobian_zero_fill_changes_nothing() {
                 .unwrap()
             };
             let (mut a, mut b) = (make(&zeroed), make(&promised));
-            for (k, (u, y)) in run.iter().enumerate() {
-                let (ra, rb) = (a.step(u, 1.0, y).unwrap(), b.step(u, 1.0, y).unwrap());
-                let tag = format!("{name} {level:?} step {k}");
-                assert_eq!(ra.nis.to_bits(), rb.nis.to_bits(), "{tag} NIS");
-                assert_eq!(a.state(), b.state(), "{tag} x");
-                assert_eq!(a.params(), b.params(), "{tag} theta");
-                assert_eq!(
-                    flat(a.state_covariance()),
-                    flat(b.state_covariance()),
-                    "{tag} P_x"
-                );
-                assert_eq!(
-                    flat(a.param_covariance()),
-                    flat(b.param_covariance()),
-                    "{tag} P_theta"
-                );
-            }
+            assert_same_runs(&format!("{name} {level:?}"), &mut a, &mut b, &run);
         }
     }
 }
@@ -491,23 +502,7 @@ fn skipping_the_constant_parameter_process_changes_nothing() {
             .unwrap()
             .with_simd_level(level)
             .unwrap();
-            for (k, (u, y)) in run.iter().enumerate() {
-                let (ra, rb) = (a.step(u, 1.0, y).unwrap(), b.step(u, 1.0, y).unwrap());
-                let tag = format!("{name} {level:?} step {k}");
-                assert_eq!(ra.nis.to_bits(), rb.nis.to_bits(), "{tag} NIS");
-                assert_eq!(a.state(), b.state(), "{tag} x");
-                assert_eq!(a.params(), b.params(), "{tag} theta");
-                assert_eq!(
-                    flat(a.state_covariance()),
-                    flat(b.state_covariance()),
-                    "{tag} P_x"
-                );
-                assert_eq!(
-                    flat(a.param_covariance()),
-                    flat(b.param_covariance()),
-                    "{tag} P_theta"
-                );
-            }
+            assert_same_runs(&format!("{name} {level:?}"), &mut a, &mut b, &run);
         }
     }
 }
