@@ -104,6 +104,9 @@ pub type BoxedFilter = Box<dyn ParameterEstimator<f64> + Send>;
 /// # Ok::<(), models_rail::RailError>(())
 /// ```
 #[derive(Debug, Clone)]
+// The matrices first, on a 64-byte boundary: at n = 16 each column the
+// step reads as a vector is then whole cache lines (as the step table's
+// and the filters' matrices; docs/performance.md §8).
 #[repr(C, align(64))]
 pub struct FastConicityModel<const N: usize> {
     /// A at λ = 0, column-major.
