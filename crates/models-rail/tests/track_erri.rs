@@ -78,11 +78,17 @@ fn rms_over_the_band_is_the_formulas() {
         );
         assert!(((rms - want) / want).abs() < 0.10, "{rms} vs {want}");
     }
-    // DESIGN.md §5: about 2.9 mm for "low" over 3–150 m.
-    let want = ErriSpectrum::new(ErriLevel::Low)
-        .band_variance_m2(2.0 * PI / 150.0, 2.0 * PI / 3.0)
-        .sqrt();
-    assert!((want - 2.9e-3).abs() < 0.1e-3);
+    // DESIGN.md §5: 2.08 / 0.71 mm for "low" over 3–150 m / 3–25 m,
+    // 3.53 / 1.21 mm for "high" (the lateral-alignment coefficients).
+    for (level, broad, short) in [
+        (ErriLevel::Low, 2.08e-3, 0.71e-3),
+        (ErriLevel::High, 3.53e-3, 1.21e-3),
+    ] {
+        let s = ErriSpectrum::new(level);
+        let rms = |l1: f64, l2: f64| s.band_variance_m2(2.0 * PI / l2, 2.0 * PI / l1).sqrt();
+        assert!((rms(3.0, 150.0) - broad).abs() < 0.005e-3, "{level:?}");
+        assert!((rms(3.0, 25.0) - short).abs() < 0.005e-3, "{level:?}");
+    }
 }
 
 #[test]

@@ -10,15 +10,19 @@
 //! S(Ω) = A Ωc² / ((Ω² + Ωr²)(Ω² + Ωc²))      [m² / (rad/m)]
 //! ```
 //!
-//! with Ωc = 0.8246 rad/m, Ωr = 0.0206 rad/m and A = 4.032e-7 m²·rad/m
-//! ("low") or 1.080e-6 m²·rad/m ("high") (DESIGN.md §5). One-sided means
+//! with Ωc = 0.8246 rad/m, Ωr = 0.0206 rad/m and A = 2.119e-7 m²·rad/m
+//! ("low") or 6.125e-7 m²·rad/m ("high"), the spectrum's lateral-alignment
+//! coefficients (DESIGN.md §5; its vertical-profile coefficients,
+//! 4.032e-7 and 1.080e-6, were used here before and made every alignment
+//! 1.38× too large). One-sided means
 //! σ² = ∫₀^∞ S(Ω) dΩ. Over a band the variance has the closed form
 //!
 //! ```text
 //! ∫ S dΩ = A Ωc²/(Ωc² − Ωr²) [atan(Ω/Ωr)/Ωr − atan(Ω/Ωc)/Ωc]
 //! ```
 //!
-//! (partial fractions), which gives 2.86 mm RMS for "low" over 3–150 m.
+//! (partial fractions), which gives 2.08 mm RMS for "low" over 3–150 m
+//! (0.71 mm in 3–25 m) and 3.53 mm for "high".
 //!
 //! # Synthesis
 //!
@@ -59,9 +63,9 @@ use crate::{RailError, Result};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ErriLevel {
-    /// Low level, A = 4.032e-7 m²·rad/m (good track).
+    /// Low level, A = 2.119e-7 m²·rad/m (good track).
     Low,
-    /// High level, A = 1.080e-6 m²·rad/m.
+    /// High level, A = 6.125e-7 m²·rad/m.
     High,
 }
 
@@ -73,7 +77,7 @@ pub enum ErriLevel {
 /// use std::f64::consts::PI;
 /// let s = ErriSpectrum::new(ErriLevel::Low);
 /// let rms_m = s.band_variance_m2(2.0 * PI / 150.0, 2.0 * PI / 3.0).sqrt();
-/// assert!((rms_m - 2.86e-3).abs() < 0.01e-3);
+/// assert!((rms_m - 2.076e-3).abs() < 0.001e-3);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ErriSpectrum {
@@ -94,8 +98,8 @@ impl ErriSpectrum {
     /// The spectrum at the given level.
     pub fn new(level: ErriLevel) -> Self {
         let a = match level {
-            ErriLevel::Low => 4.032e-7,
-            ErriLevel::High => 1.080e-6,
+            ErriLevel::Low => 2.119e-7,
+            ErriLevel::High => 6.125e-7,
         };
         ErriSpectrum {
             a_m2_rad_per_m: a,
@@ -275,7 +279,7 @@ impl IrregularitySpec {
 /// let a = Alignment::synthesise(&spec, 7).unwrap();
 /// let b = Alignment::synthesise(&spec, 7).unwrap();
 /// assert_eq!(a.value_m(123.4).to_bits(), b.value_m(123.4).to_bits());
-/// assert!((a.variance_m2().sqrt() - 2.86e-3).abs() < 0.01e-3);
+/// assert!((a.variance_m2().sqrt() - 2.076e-3).abs() < 0.001e-3);
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct Alignment {
