@@ -3,79 +3,15 @@
 //! built-in S1002 wheel and 60E1 rail, or measured point lists; rail
 //! inclination 1:N, gauge and back-to-back distance.
 
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
-
 use models_rail::conicity::ConicityFunction;
 use models_rail::contact::{
     AssemblyParameters, ContactSweep, ContactTable, SweepOptions, TrackAssembly,
 };
-use models_rail::profile::{MeasuredProfile, PointListOptions, Profile, Rail60E1, S1002};
+/// A profile: a built-in one or a point-list file (the library's, shared
+/// with the simulator's scenario files).
+pub use models_rail::profile::ProfileSource;
 
 use crate::error::Result;
-
-/// A profile: a built-in one or a point-list file.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum ProfileSource {
-    /// The analytic S1002 wheel (EN 13715).
-    S1002,
-    /// The analytic 60E1 rail head (EN 13674-1).
-    Rail60E1,
-    /// A measured point list (lateral, vertical in mm, the orientation of
-    /// `docs/geometry.md`).
-    File(PathBuf),
-}
-
-impl ProfileSource {
-    /// A wheel: `s1002` (any case) or a file path.
-    pub fn wheel(text: &str) -> ProfileSource {
-        if text.eq_ignore_ascii_case("s1002") {
-            ProfileSource::S1002
-        } else {
-            ProfileSource::File(PathBuf::from(text))
-        }
-    }
-
-    /// A rail: `60e1` (any case) or a file path.
-    pub fn rail(text: &str) -> ProfileSource {
-        if text.eq_ignore_ascii_case("60e1") {
-            ProfileSource::Rail60E1
-        } else {
-            ProfileSource::File(PathBuf::from(text))
-        }
-    }
-
-    /// The same source with a relative file path taken relative to `dir`.
-    pub fn relative_to(self, dir: &Path) -> ProfileSource {
-        match self {
-            ProfileSource::File(p) if p.is_relative() => ProfileSource::File(dir.join(p)),
-            other => other,
-        }
-    }
-
-    fn load(&self) -> Result<Arc<dyn Profile>> {
-        Ok(match self {
-            ProfileSource::S1002 => Arc::new(S1002::new()),
-            ProfileSource::Rail60E1 => Arc::new(Rail60E1::new()),
-            ProfileSource::File(path) => Arc::new(MeasuredProfile::from_file(
-                path,
-                &PointListOptions::default(),
-            )?),
-        })
-    }
-
-    /// A short name: `S1002`, `60E1` or the file name.
-    pub fn name(&self) -> String {
-        match self {
-            ProfileSource::S1002 => "S1002".into(),
-            ProfileSource::Rail60E1 => "60E1".into(),
-            ProfileSource::File(p) => p.file_stem().map_or_else(
-                || p.display().to_string(),
-                |s| s.to_string_lossy().into_owned(),
-            ),
-        }
-    }
-}
 
 /// Profiles and their assembly.
 #[derive(Debug, Clone, PartialEq)]

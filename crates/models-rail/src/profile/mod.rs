@@ -2,7 +2,8 @@
 //!
 //! A [`Profile`] is a height-and-slope function of one lateral coordinate,
 //! whatever its origin: the analytic S1002 wheel ([`S1002`]), the analytic 60E1
-//! rail head ([`Rail60E1`]), or a measured point list ([`MeasuredProfile`]).
+//! rail head ([`Rail60E1`]), or a measured point list ([`MeasuredProfile`]);
+//! [`ProfileSource`] names one of them as users do (`s1002`, `60e1`, a file).
 //!
 //! # Coordinates and orientation (the same for every profile)
 //!
@@ -24,12 +25,14 @@
 mod measured;
 mod rail_60e1;
 mod s1002;
+mod source;
 pub(crate) mod spline;
 pub(crate) mod text_table;
 
 pub use measured::{MeasuredProfile, PointListOptions};
 pub use rail_60e1::Rail60E1;
 pub use s1002::S1002;
+pub use source::ProfileSource;
 
 use std::fmt;
 
