@@ -28,4 +28,4 @@ pub use assembly::{AssemblyParameters, TrackAssembly};
 pub use creep::{CreepCoefficients, HertzContact, HertzContactInput, nominal_creep_coefficients};
 pub use solver::{ContactSolution, SecondaryContact, WheelRailContact, WheelSide};
 pub use sweep::{ContactJump, ContactSweep, SweepOptions};
-pub use table::ContactTable;
+pub use table::{ContactTable, DELTA_GAMMA_COLUMN};

@@ -1,9 +1,15 @@
 //! A precomputed contact-geometry lookup for the truth simulator.
 
+use std::path::Path;
+
 use super::assembly::{AssemblyParameters, TrackAssembly};
 use super::sweep::{ContactSweep, SweepOptions};
 use crate::conicity::{ConicityFunction, DeltaRFunction, Method};
 use crate::error::{RailError, Result};
+use crate::profile::text_table::{header_fields, read_two_columns};
+
+/// Name of the optional contact-angle column of a Δr table file.
+pub const DELTA_GAMMA_COLUMN: &str = "delta_gamma_rad";
 
 /// Amplitude step of the tabulated conicity function, mm.
 const CONICITY_STEP_MM: f64 = 0.05;
@@ -62,6 +68,17 @@ impl ContactTable {
         ContactTable::from_sweep(&sweep)
     }
 
+    /// Any profiles on their track ([`TrackAssembly`]): the contact solved
+    /// on ±15 mm at 0.01 mm ([`SweepOptions::default`]), as
+    /// [`ContactTable::s1002_60e1`] does for the built-in profiles.
+    ///
+    /// # Errors
+    /// Contact-solution failures.
+    pub fn from_assembly(track: &TrackAssembly) -> Result<ContactTable> {
+        let sweep = ContactSweep::compute(track, &SweepOptions::default())?;
+        ContactTable::from_sweep(&sweep)
+    }
+
     /// From a contact sweep (Δr, contact angles and roll all known).
     pub fn from_sweep(sweep: &ContactSweep) -> Result<ContactTable> {
         let s = sweep.solutions();
@@ -90,6 +107,111 @@ impl ContactTable {
             false,
             delta_r.clone(),
         )
+    }
+
+    /// From a Δr table and the contact-angle difference γ_R − γ_L (rad) at
+    /// each of its points (linear in between, like Δr). The roll angle is
+    /// not known: [`ContactTable::roll_angle_rad`] returns 0;
+    /// [`ContactTable::has_contact_angles`] is true.
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`] if the lengths differ or an angle is
+    /// not finite (`delta_gamma[i]`).
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::conicity::DeltaRFunction;
+    /// use models_rail::contact::ContactTable;
+    /// let y: Vec<f64> = (-50..=50).map(|i| i as f64 * 0.2).collect(); // ±10 mm
+    /// let dr = DeltaRFunction::new(y.clone(), y.iter().map(|v| 0.3 * v).collect())?;
+    /// let gamma: Vec<f64> = y.iter().map(|v| 0.01 * v).collect(); // 0.01 rad per mm
+    /// let t = ContactTable::from_delta_r_and_angles(&dr, &gamma)?;
+    /// assert!((t.contact_angle_difference_rad(0.0025) - 0.025).abs() < 1e-12);
+    /// assert!(t.has_contact_angles());
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
+    pub fn from_delta_r_and_angles(
+        delta_r: &DeltaRFunction,
+        delta_gamma_rad: &[f64],
+    ) -> Result<ContactTable> {
+        let n = delta_r.y_mm().len();
+        if delta_gamma_rad.len() != n {
+            return Err(RailError::invalid(
+                "delta_gamma",
+                format!(
+                    "{} contact-angle values for {n} Δr points",
+                    delta_gamma_rad.len()
+                ),
+            ));
+        }
+        if let Some(i) = delta_gamma_rad.iter().position(|g| !g.is_finite()) {
+            return Err(RailError::invalid(
+                format!("delta_gamma[{i}]"),
+                format!("must be finite, got {}", delta_gamma_rad[i]),
+            ));
+        }
+        ContactTable::build(
+            delta_r.y_mm().iter().map(|y| y * 1e-3).collect(),
+            delta_r.delta_r_mm().iter().map(|d| d * 1e-3).collect(),
+            delta_gamma_rad.to_vec(),
+            vec![0.0; n],
+            true,
+            delta_r.clone(),
+        )
+    }
+
+    /// Reads a Δr table file: `y_mm,delta_r_mm` as
+    /// [`DeltaRFunction::from_csv_file`] reads it, and the contact-angle
+    /// difference γ_R − γ_L (rad) if the header has a
+    /// [`DELTA_GAMMA_COLUMN`] (`delta_gamma_rad`) column
+    /// ([`ContactTable::from_delta_r_and_angles`]); without it, as
+    /// [`ContactTable::from_delta_r_table`].
+    ///
+    /// # Errors
+    /// [`RailError::Io`] if the file cannot be read; as
+    /// [`ContactTable::from_csv_str`] otherwise.
+    pub fn from_csv_file(path: impl AsRef<Path>) -> Result<ContactTable> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| RailError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        ContactTable::from_csv_str(&text, &path.display().to_string())
+    }
+
+    /// Parses a Δr table (see [`ContactTable::from_csv_file`]);
+    /// `source_name` labels errors.
+    ///
+    /// # Errors
+    /// [`RailError::Parse`] naming `source_name`, the line and the column
+    /// for malformed rows, non-increasing y, too few rows.
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::contact::ContactTable;
+    /// let text = "y_mm,delta_r_mm,delta_gamma_rad\n-4,-1.6,-0.04\n0,0,0\n4,1.6,0.04\n";
+    /// let t = ContactTable::from_csv_str(text, "cone.csv")?;
+    /// assert!((t.delta_r_m(0.002) - 0.8e-3).abs() < 1e-15);
+    /// assert!((t.contact_angle_difference_rad(0.002) - 0.02).abs() < 1e-15);
+    /// let e = ContactTable::from_csv_str("y_mm,delta_r_mm\n0,0\n1,x\n", "bad.csv").unwrap_err();
+    /// assert!(e.to_string().starts_with("bad.csv:3: field `delta_r_mm`"), "{e}");
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
+    pub fn from_csv_str(text: &str, source_name: &str) -> Result<ContactTable> {
+        let delta_r = DeltaRFunction::from_csv_str(text, source_name)?;
+        let has_angles = header_fields(text)
+            .is_some_and(|h| h.iter().any(|f| f.eq_ignore_ascii_case(DELTA_GAMMA_COLUMN)));
+        if !has_angles {
+            return ContactTable::from_delta_r_table(&delta_r);
+        }
+        let rows = read_two_columns(
+            text,
+            source_name,
+            Some(["y_mm", DELTA_GAMMA_COLUMN]),
+            ["y_mm", DELTA_GAMMA_COLUMN],
+        )?;
+        let gamma: Vec<f64> = rows.iter().map(|r| r.values[1]).collect();
+        ContactTable::from_delta_r_and_angles(&delta_r, &gamma)
     }
 
     fn build(
@@ -142,8 +264,9 @@ impl ContactTable {
         (self.y_m[0], self.y_m[self.y_m.len() - 1])
     }
 
-    /// Whether contact angles and roll are known (false for a table built
-    /// from Δr alone).
+    /// Whether contact angles are known (false for a table built from Δr
+    /// alone). The roll angle is known only for a table from a contact
+    /// sweep; from a Δr table it is 0.
     pub fn has_contact_angles(&self) -> bool {
         self.has_contact_angles
     }

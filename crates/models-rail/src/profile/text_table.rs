@@ -20,6 +20,29 @@ fn fields(line: &str) -> Vec<&str> {
     }
 }
 
+/// The fields of the header line, if the text has one: the first line that
+/// is neither blank nor a comment, when it does not start with a number
+/// (the rule of [`read_two_columns`]).
+pub(crate) fn header_fields(text: &str) -> Option<Vec<String>> {
+    for raw in text.lines() {
+        let content = raw
+            .split('#')
+            .next()
+            .unwrap_or("")
+            .trim_start_matches('\u{feff}');
+        if content.trim().is_empty() {
+            continue;
+        }
+        let f = fields(content);
+        return if f.first().is_none_or(|v| v.parse::<f64>().is_err()) {
+            Some(f.into_iter().map(str::to_owned).collect())
+        } else {
+            None
+        };
+    }
+    None
+}
+
 /// Reads two numeric columns.
 ///
 /// - Blank lines and everything after `#` are ignored.
