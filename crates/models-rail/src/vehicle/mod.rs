@@ -5,11 +5,15 @@
 //! - [`linear`]: the continuous-time state matrix `A(v, λ)`, the irregularity
 //!   input matrix `B(λ)`, the state indices ([`State`]) and the steady-curving
 //!   solution;
-//! - [`stability`]: eigenvalues, modes and the critical (hunting) speed.
+//! - [`stability`]: eigenvalues, modes and the critical (hunting) speed;
+//! - [`uncertainty`]: the truth simulator's vehicle drawn around the nominal
+//!   one ([`VehicleUncertainty`]).
 
 pub mod linear;
 pub mod params;
 pub mod stability;
+pub mod uncertainty;
 
 pub use linear::{N_DYNAMIC, N_INPUTS, N_STATES, State};
 pub use params::{DEFAULT_C_YAW_NS_PER_M, VehicleParams};
+pub use uncertainty::{VehicleDraw, VehicleUncertainty};

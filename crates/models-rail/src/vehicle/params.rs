@@ -67,6 +67,26 @@ macro_rules! vehicle_params {
             $( $name: Option<toml::Spanned<f64>>, )*
         }
 
+        /// The `[vehicle]` table of a scenario: the overrides of
+        /// [`VehicleParamsToml`] plus the `[vehicle.uncertainty]` table
+        /// (read key by key, so that an unknown key can be named with its
+        /// line).
+        #[derive(Debug, Clone, Default, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        pub(crate) struct ScenarioVehicleToml {
+            $( $name: Option<toml::Spanned<f64>>, )*
+            #[serde(default)]
+            pub(crate) uncertainty:
+                Option<std::collections::BTreeMap<String, toml::Spanned<f64>>>,
+        }
+
+        impl ScenarioVehicleToml {
+            /// The overrides alone.
+            pub(crate) fn overrides(&self) -> VehicleParamsToml {
+                VehicleParamsToml { $( $name: self.$name.clone(), )* }
+            }
+        }
+
         impl VehicleParamsToml {
             /// The DESIGN.md §6 defaults without the creep coefficients
             /// (those come from the contact computation).
