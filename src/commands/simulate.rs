@@ -1,5 +1,6 @@
 //! `conicity simulate SCENARIO.toml --out DIR`: the truth run of a scenario
-//! file and its CSVs (DESIGN.md §8; docs/simulator.md).
+//! file, its CSVs (DESIGN.md §8; docs/simulator.md) and the truth vehicle
+//! (`vehicle_truth.toml`).
 //!
 //! The files are written into a staging directory inside `DIR` and renamed
 //! into place when the run is complete, so an interrupted run leaves no
@@ -33,6 +34,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         &files.measurements,
         &files.truth,
         &files.track_geometry_recorded,
+        &files.vehicle_truth,
     ] {
         let name = staged.file_name().unwrap_or_default();
         let target = dir.join(name);

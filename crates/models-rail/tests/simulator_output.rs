@@ -64,13 +64,18 @@ fn files_have_the_contract_columns_and_round_trip_bit_for_bit() {
     ];
     assert_eq!(&t[8..24], states);
     assert_eq!(
-        &t[24..],
+        &t[24..28],
         [
             "amplitude_w1_m",
             "amplitude_w2_m",
             "secant_conicity_1",
             "secant_conicity_2"
         ]
+    );
+    // Extended (DESIGN.md §8: extend, do not rename or reorder).
+    assert_eq!(
+        &t[28..],
+        ["tan_gamma_e_3mm_true_1", "tan_gamma_e_3mm_true_2"]
     );
     let g = header(&files.track_geometry_recorded);
     assert_eq!(
@@ -90,6 +95,8 @@ fn files_have_the_contract_columns_and_round_trip_bit_for_bit() {
         assert_eq!(yw1.to_bits(), x.truth.state[1].to_bits());
         let conicity: f64 = rec[4].parse().unwrap();
         assert_eq!(conicity, 0.178);
+        let at_3mm: f64 = rec[28].parse().unwrap();
+        assert_eq!(at_3mm, 0.178, "linear contact: the given λ");
     }
     let mut rdr = csv::Reader::from_path(&files.measurements).unwrap();
     for (rec, x) in rdr.records().zip(&samples) {

@@ -190,7 +190,7 @@ impl TruthModel {
             // Contact-angle (gravitational stiffness and spin) force.
             let f_angle =
                 self.contact
-                    .contact_angle_force_n(y_rel, self.axle_load_n, p.f23_nm, p.r0_m);
+                    .contact_angle_force_n(i, y_rel, self.axle_load_n, p.f23_nm, p.r0_m);
             // Primary suspension, acting on the wheelset.
             let f_prim = p.k_y_n_per_m * (yb + s * p.l_w_m * psib - yw)
                 + p.c_y_ns_per_m * (dyb + s * p.l_w_m * dpsib - dyw);

@@ -4,7 +4,10 @@
 //! contact and the sensors; a [`Simulator`] integrates the nonlinear
 //! equations of [`dynamics`] with classical RK4 at a sub-step finer than the
 //! sensors and yields [`Sample`]s at the sensor rate; [`output`] writes the
-//! measurement, truth and recorded track-geometry CSVs of DESIGN.md §8.
+//! measurement, truth and recorded track-geometry CSVs of DESIGN.md §8 and
+//! the truth vehicle. Each wheelset has its own contact (linear, profiles
+//! built-in or measured, or a Δr table), and the truth vehicle may be drawn
+//! around the nominal one ([`Scenario::truth_vehicle`]).
 //!
 //! ```
 //! use models_rail::simulator::{Scenario, Simulator};
@@ -31,7 +34,8 @@ pub mod scenario;
 
 pub use output::{
     MEASUREMENT_COLUMNS, MeasurementCsvWriter, SimulationFiles, TRACK_GEOMETRY_COLUMNS,
-    TRUTH_EXTRA_COLUMNS, TRUTH_LEADING_COLUMNS, TruthCsvWriter, simulate_to_dir, truth_columns,
+    TRUTH_CONTACT_COLUMNS, TRUTH_EXTRA_COLUMNS, TRUTH_LEADING_COLUMNS, TruthCsvWriter,
+    VEHICLE_TRUTH_FILE, simulate_to_dir, truth_columns, vehicle_truth_toml,
     write_track_geometry_csv,
 };
 pub use run::{Measurement, Sample, Simulator, Truth};

@@ -1,5 +1,6 @@
-//! CSV output of a simulation (DESIGN.md §8): the measurement CSV, the truth
-//! CSV and the `recorded` track-geometry CSV.
+//! Output of a simulation (DESIGN.md §8): the measurement CSV, the truth
+//! CSV, the `recorded` track-geometry CSV and the truth vehicle
+//! (`vehicle_truth.toml`).
 //!
 //! Numbers are written with Rust's shortest round-trip formatting, so reading
 //! a file back gives the simulated values bit for bit.
@@ -11,7 +12,7 @@ use std::path::{Path, PathBuf};
 use super::run::{Sample, Simulator};
 use super::scenario::Scenario;
 use crate::track::RecordedGeometryRow;
-use crate::vehicle::State;
+use crate::vehicle::{State, VehicleDraw};
 use crate::{RailError, Result};
 
 /// Columns of the measurement CSV: the DESIGN.md §8 contract, then
@@ -26,7 +27,8 @@ pub const MEASUREMENT_COLUMNS: [&str; 6] = [
 ];
 
 /// The leading columns of the truth CSV (DESIGN.md §8); the 16 states
-/// ([`State::csv_name`]) and [`TRUTH_EXTRA_COLUMNS`] follow.
+/// ([`State::csv_name`]), [`TRUTH_EXTRA_COLUMNS`] and
+/// [`TRUTH_CONTACT_COLUMNS`] follow.
 pub const TRUTH_LEADING_COLUMNS: [&str; 8] = [
     "time_s",
     "distance_m",
@@ -47,6 +49,14 @@ pub const TRUTH_EXTRA_COLUMNS: [&str; 4] = [
     "secant_conicity_2",
 ];
 
+/// The last columns of the truth CSV: the EN 15302 kinematic equivalent
+/// conicity at 3 mm of each wheelset's contact, a constant of the run (the
+/// given λ_i for linear contact; [`super::Simulator::tan_gamma_e_3mm_true`]).
+pub const TRUTH_CONTACT_COLUMNS: [&str; 2] = ["tan_gamma_e_3mm_true_1", "tan_gamma_e_3mm_true_2"];
+
+/// Name of the truth-vehicle file [`simulate_to_dir`] writes.
+pub const VEHICLE_TRUTH_FILE: &str = "vehicle_truth.toml";
+
 /// Columns of the track-geometry CSV.
 pub const TRACK_GEOMETRY_COLUMNS: [&str; 4] =
     ["distance_m", "alignment_m", "curvature_per_m", "cant_rad"];
@@ -56,6 +66,7 @@ pub fn truth_columns() -> Vec<&'static str> {
     let mut c: Vec<&str> = TRUTH_LEADING_COLUMNS.to_vec();
     c.extend(State::ALL.iter().map(|s| s.csv_name()));
     c.extend(TRUTH_EXTRA_COLUMNS);
+    c.extend(TRUTH_CONTACT_COLUMNS);
     c
 }
 
@@ -173,7 +184,7 @@ impl<W: Write> TruthCsvWriter<W> {
     /// [`RailError::Io`] on write failure.
     pub fn write(&mut self, s: &Sample) -> Result<()> {
         let t = &s.truth;
-        let mut row = Vec::with_capacity(28);
+        let mut row = Vec::with_capacity(30);
         row.extend([
             s.time_s,
             s.distance_m,
@@ -187,6 +198,7 @@ impl<W: Write> TruthCsvWriter<W> {
         row.extend(t.state);
         row.extend(t.amplitude_m);
         row.extend(t.secant_conicity);
+        row.extend(t.tan_gamma_e_3mm_true);
         write_row(&mut self.w, &row, "truth")
     }
 
@@ -233,6 +245,8 @@ pub struct SimulationFiles {
     pub truth: PathBuf,
     /// `track_geometry_recorded.csv`.
     pub track_geometry_recorded: PathBuf,
+    /// `vehicle_truth.toml`: the vehicle the run integrated.
+    pub vehicle_truth: PathBuf,
     /// Number of samples written.
     pub samples: usize,
 }
@@ -246,8 +260,63 @@ fn create(path: &Path) -> Result<BufWriter<File>> {
         })
 }
 
-/// Runs a scenario and writes `measurements.csv`, `truth.csv` and
-/// `track_geometry_recorded.csv` into `dir` (created if needed).
+/// One line of a TOML comment: control characters become spaces.
+fn comment_text(text: &str) -> String {
+    text.chars()
+        .map(|c| if c.is_control() { ' ' } else { c })
+        .collect()
+}
+
+/// The truth vehicle as a TOML file loadable by
+/// [`crate::vehicle::VehicleParams::from_toml_file`] (every field), with a
+/// comment header naming the scenario, the seed, the uncertainty and the
+/// drawn factors.
+///
+/// # Errors
+/// [`RailError::Config`] if serialisation fails (it does not for a valid
+/// vehicle).
+///
+/// # Example
+/// ```
+/// use models_rail::simulator::{Scenario, vehicle_truth_toml};
+/// use models_rail::vehicle::VehicleParams;
+/// let mut s = Scenario::paper("tangent-1in40")?;
+/// s.vehicle_uncertainty.creep = 0.2;
+/// let draw = s.truth_vehicle_draw()?;
+/// let text = vehicle_truth_toml(&s, &draw)?;
+/// assert!(text.starts_with("# Truth vehicle of scenario `tangent-1in40`, seed 1"));
+/// assert_eq!(VehicleParams::from_toml_str(&text, "vehicle_truth.toml")?, draw.vehicle);
+/// # Ok::<(), models_rail::RailError>(())
+/// ```
+pub fn vehicle_truth_toml(scenario: &Scenario, draw: &VehicleDraw) -> Result<String> {
+    let u = &scenario.vehicle_uncertainty;
+    let mut text = format!(
+        "# Truth vehicle of scenario `{}`, seed {}: the vehicle the simulator\n\
+         # integrated. Load it with VehicleParams::from_toml_file (or as the\n\
+         # [vehicle] of a scenario without [vehicle.uncertainty]) to reproduce it.\n\
+         # [vehicle.uncertainty] creep = {}, creep_spread = {}, suspension = {}, mass = {}\n\
+         # (relative 1σ; factors 1 + σ z, z standard normal truncated to |z| ≤ 3,\n\
+         # ChaCha20 stream {} of the seed). Drawn factors: common creep {}\n",
+        comment_text(&scenario.name),
+        scenario.seed,
+        u.creep,
+        u.creep_spread,
+        u.suspension,
+        u.mass,
+        crate::vehicle::uncertainty::UNCERTAINTY_STREAM,
+        draw.creep_factor,
+    );
+    for (name, factor) in draw.factors {
+        text.push_str(&format!("#   {name} × {factor}\n"));
+    }
+    text.push('\n');
+    text.push_str(&draw.vehicle.to_toml_string()?);
+    Ok(text)
+}
+
+/// Runs a scenario and writes `measurements.csv`, `truth.csv`,
+/// `track_geometry_recorded.csv` and `vehicle_truth.toml` (the truth vehicle,
+/// [`vehicle_truth_toml`]) into `dir` (created if needed).
 ///
 /// # Errors
 /// [`RailError::Io`] for file errors; simulation errors as
@@ -262,9 +331,15 @@ pub fn simulate_to_dir(scenario: &Scenario, dir: impl AsRef<Path>) -> Result<Sim
         measurements: dir.join("measurements.csv"),
         truth: dir.join("truth.csv"),
         track_geometry_recorded: dir.join("track_geometry_recorded.csv"),
+        vehicle_truth: dir.join(VEHICLE_TRUTH_FILE),
         samples: 0,
     };
     let mut sim = Simulator::new(scenario)?;
+    let vehicle = vehicle_truth_toml(scenario, sim.vehicle_draw())?;
+    std::fs::write(&files.vehicle_truth, vehicle).map_err(|source| RailError::Io {
+        path: files.vehicle_truth.clone(),
+        source,
+    })?;
     write_track_geometry_csv(
         create(&files.track_geometry_recorded)?,
         &sim.recorded_track_geometry()?,

@@ -4,16 +4,17 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha20Rng;
 use rand_distr::{Distribution, Normal};
 
-use super::contact_law::ContactLaw;
 use super::dynamics::TruthModel;
 use super::envelope::RunningMax;
-use super::scenario::{ContactSpec, Scenario};
+use super::scenario::Scenario;
+use crate::contact::ContactTable;
 use crate::track::{Alignment, RecordedGeometryRow, record_geometry};
-use crate::vehicle::{N_DYNAMIC, N_STATES, State};
+use crate::vehicle::{N_DYNAMIC, N_STATES, State, VehicleDraw, VehicleParams};
 use crate::{RailError, Result};
 
 /// RNG stream of the sensor noise (the irregularity uses stream 0 of the
-/// same seed, the recording stream 2), so the three are independent.
+/// same seed, the recording stream 2, the truth vehicle's draw stream 3),
+/// so they are independent.
 const SENSOR_STREAM: u64 = 1;
 /// RNG stream of the recording noise.
 const RECORDING_STREAM: u64 = 2;
@@ -55,6 +56,10 @@ pub struct Truth {
     /// The conicity function at each wheelset's instantaneous amplitude
     /// (the given conicity for the linear contact).
     pub conicity_true: [f64; 2],
+    /// EN 15302 kinematic equivalent conicity at 3 mm amplitude of each
+    /// wheelset's contact: a constant of the run (the given λ_i for the
+    /// linear contact), see [`Simulator::tan_gamma_e_3mm_true`].
+    pub tan_gamma_e_3mm_true: [f64; 2],
     /// Lateral alignment of the rails at each wheelset (m).
     pub alignment_m: [f64; 2],
     /// Instantaneous amplitude of |y_w − y_irr| (m), see the envelope docs.
@@ -113,18 +118,23 @@ pub struct Simulator {
     envelopes: [RunningMax; 2],
     recording: (f64, f64, u64),
     range_m: (f64, f64),
+    vehicle_draw: VehicleDraw,
+    tan_gamma_e_3mm: [f64; 2],
 }
 
 impl Simulator {
-    /// Builds the simulator for a scenario: validates it, synthesises the
-    /// irregularity over the run (plus margins), builds the contact law.
+    /// Builds the simulator for a scenario: validates it, draws the truth
+    /// vehicle ([`Scenario::truth_vehicle`]), synthesises the irregularity
+    /// over the run (plus margins), builds each wheelset's contact law.
     ///
     /// # Errors
-    /// [`RailError::InvalidParameter`] for an invalid scenario; errors of the
-    /// contact geometry for profile contact.
+    /// [`RailError::InvalidParameter`] for an invalid scenario; profile and
+    /// table file errors and errors of the contact geometry for nonlinear
+    /// contact.
     pub fn new(scenario: &Scenario) -> Result<Simulator> {
         scenario.validate()?;
-        let p = scenario.vehicle;
+        let vehicle_draw = scenario.truth_vehicle_draw()?;
+        let p = vehicle_draw.vehicle;
         let v = scenario.speed_mps;
         let s0 = scenario.start_distance_m - p.l_w_m - MARGIN_M;
         let s1 = scenario.bogie_distance_m(scenario.duration_s) + p.l_w_m + MARGIN_M;
@@ -137,12 +147,8 @@ impl Simulator {
             ),
             None => None,
         };
-        let contact = match &scenario.contact {
-            ContactSpec::Linear { conicity } => ContactLaw::Linear {
-                conicity: conicity.values(),
-            },
-            ContactSpec::Profile(spec) => super::profile_contact::build(spec)?,
-        };
+        let contact = super::profile_contact::build(scenario)?;
+        let tan_gamma_e_3mm = [0, 1].map(|i| contact.wheelsets[i].tan_gamma_e_3mm());
         let model = TruthModel::new(
             p,
             v,
@@ -187,7 +193,44 @@ impl Simulator {
                 scenario.seed,
             ),
             range_m: (s0, s1),
+            vehicle_draw,
+            tan_gamma_e_3mm,
         })
+    }
+
+    /// The vehicle the simulator integrates (the truth vehicle: the
+    /// scenario's nominal one with its uncertainty drawn).
+    pub fn vehicle(&self) -> &VehicleParams {
+        &self.model.p
+    }
+
+    /// The truth vehicle with the factors drawn for it (for
+    /// `vehicle_truth.toml`).
+    pub fn vehicle_draw(&self) -> &VehicleDraw {
+        &self.vehicle_draw
+    }
+
+    /// EN 15302 kinematic equivalent conicity at 3 mm amplitude of each
+    /// wheelset's contact, `[leading, trailing]`: the given λ_i for linear
+    /// contact, else `tan_gamma_e(0.003)` of the contact table's conicity
+    /// function (the function behind `conicity_true_i`).
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::simulator::{Scenario, Simulator};
+    /// let mut s = Scenario::paper("tangent-1in30")?;
+    /// s.duration_s = 0.01;
+    /// assert_eq!(Simulator::new(&s)?.tan_gamma_e_3mm_true(), [0.095, 0.095]);
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
+    pub fn tan_gamma_e_3mm_true(&self) -> [f64; 2] {
+        self.tan_gamma_e_3mm
+    }
+
+    /// The contact table of wheelset `i` (0 leading, 1 trailing); `None`
+    /// for linear contact or `i > 1`.
+    pub fn contact_table(&self, i: usize) -> Option<&ContactTable> {
+        self.model.contact.wheelsets.get(i).and_then(|w| w.table())
     }
 
     /// Number of samples the run produces (t = 0 included).
@@ -294,6 +337,7 @@ impl Simulator {
                 curvature_per_m: tb.kappa_per_m,
                 cant_rad: tb.phi_rad,
                 conicity_true: conicity,
+                tan_gamma_e_3mm_true: self.tan_gamma_e_3mm,
                 alignment_m: alignment,
                 amplitude_m: amplitude,
                 secant_conicity: secant,

@@ -11,6 +11,12 @@
 //! [vehicle]                # overrides of DESIGN.md §6, see VehicleParams
 //! # c_yaw_ns_per_m = 600e3
 //!
+//! [vehicle.uncertainty]    # the truth vehicle drawn around it, optional
+//! # creep = 0.0            # relative 1σ, common factor of f11, f22, f23
+//! # creep_spread = 0.0     # relative 1σ of each creep coefficient on top
+//! # suspension = 0.0       # relative 1σ of each spring and damper
+//! # mass = 0.0             # relative 1σ of each mass and inertia
+//!
 //! [[track.segments]]       # see TrackLayout
 //! type = "tangent"
 //! length_m = 3125.0
@@ -19,8 +25,15 @@
 //! level = "low"
 //!
 //! [contact]
-//! model = "linear"         # or "profile"
+//! model = "linear"         # or "profile", "delta_r"
 //! conicity = 0.178         # or [λ1, λ2]
+//! # profile: wheel = "s1002" | FILE, rail = "60e1" | FILE, inclination = 40.0
+//! #          (1:N, inf: vertical), gauge_mm = 1435.0, back_to_back_mm = 1360.0,
+//! #          contact_angle_effects = true
+//! # delta_r: table = FILE (y_mm,delta_r_mm[,delta_gamma_rad]),
+//! #          contact_angle_effects = true
+//!
+//! # [trailing_contact]     # optional, same keys: the trailing wheelset's contact
 //!
 //! [simulation]             # all optional
 //! substep_s = 1e-4
@@ -40,17 +53,21 @@
 //! ```
 //!
 //! Unknown keys are rejected everywhere. Errors name the file, the line and
-//! the dotted field (`simulation.substep_s`).
+//! the dotted field (`simulation.substep_s`); an error inside a profile or
+//! table file names that file and its line. File paths are relative to the
+//! scenario file's directory ([`Scenario::from_file`]).
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::contact::{AssemblyParameters, ContactTable, TrackAssembly};
+use crate::profile::ProfileSource;
 use crate::track::layout::{line_of, segments_from_toml, toml_error};
 use crate::track::{IrregularitySpec, TrackLayout};
-use crate::vehicle::params::VehicleParamsToml;
-use crate::vehicle::{N_DYNAMIC, State, VehicleParams};
+use crate::vehicle::params::ScenarioVehicleToml;
+use crate::vehicle::{N_DYNAMIC, State, VehicleDraw, VehicleParams, VehicleUncertainty};
 use crate::{RailError, Result};
 
 /// Conicity of the linear contact: one value for both wheelsets, or one each.
@@ -73,11 +90,11 @@ impl ConicitySpec {
     }
 }
 
-fn default_wheel() -> String {
-    "s1002".into()
+fn default_wheel() -> ProfileSource {
+    ProfileSource::S1002
 }
-fn default_rail() -> String {
-    "60e1".into()
+fn default_rail() -> ProfileSource {
+    ProfileSource::Rail60E1
 }
 fn default_inclination() -> f64 {
     40.0
@@ -85,31 +102,216 @@ fn default_inclination() -> f64 {
 fn default_gauge_mm() -> f64 {
     1435.0
 }
+fn default_back_to_back_mm() -> f64 {
+    1360.0
+}
 fn default_true() -> bool {
     true
 }
 
-/// Wheel-rail contact from the profiles (nonlinear), a `[contact]` table with
-/// `model = "profile"`.
+/// Nonlinear wheel-rail contact, a `[contact]` table with
+/// `model = "profile"` (the rigid contact geometry of a wheel and a rail
+/// profile) or `model = "delta_r"` (a given Δr table, `delta_r_table`).
+///
+/// The profiles are built-in (`s1002`, `60e1`) or measured point lists
+/// ([`ProfileSource`]); with `delta_r_table` set the geometry is that table
+/// ([`ContactTable::from_csv_file`]) and `wheel`, `rail`, `inclination`,
+/// `gauge_mm`, `back_to_back_mm` are not used.
+///
+/// # Example
+/// ```
+/// use models_rail::simulator::ProfileContactSpec;
+/// let spec = ProfileContactSpec { inclination: 30.0, ..ProfileContactSpec::default() };
+/// assert_eq!(spec.model_name(), "profile");
+/// let table = spec.contact_table()?; // S1002/60E1 1:30, solved over ±15 mm
+/// assert!((table.equivalent_conicity_fn().tan_gamma_e(0.003) - 0.095).abs() < 0.03);
+/// let dr = ProfileContactSpec::delta_r("dr.csv");
+/// assert_eq!(dr.model_name(), "delta_r");
+/// # Ok::<(), models_rail::RailError>(())
+/// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ProfileContactSpec {
-    /// Wheel profile: `"s1002"`.
+    /// Wheel profile (both wheels): built-in `s1002` or a point-list file.
     #[serde(default = "default_wheel")]
-    pub wheel: String,
-    /// Rail profile: `"60e1"`.
+    pub wheel: ProfileSource,
+    /// Rail profile (both rails): built-in `60e1` or a point-list file.
     #[serde(default = "default_rail")]
-    pub rail: String,
-    /// Rail inclination 1:N, e.g. 40.
+    pub rail: ProfileSource,
+    /// Rail inclination 1:N, e.g. 40; N > 1, `inf` for vertical rails.
     #[serde(default = "default_inclination")]
     pub inclination: f64,
     /// Track gauge (mm).
     #[serde(default = "default_gauge_mm")]
     pub gauge_mm: f64,
+    /// Wheelset back-to-back distance (mm).
+    #[serde(default = "default_back_to_back_mm")]
+    pub back_to_back_mm: f64,
     /// Include the lateral force of the contact-angle difference
-    /// (gravitational stiffness) and its spin-creep counterpart.
+    /// (gravitational stiffness) and its spin-creep counterpart (for a Δr
+    /// table only if it has a `delta_gamma_rad` column).
     #[serde(default = "default_true")]
     pub contact_angle_effects: bool,
+    /// A Δr table file instead of the profiles (`model = "delta_r"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub delta_r_table: Option<PathBuf>,
+}
+
+impl Default for ProfileContactSpec {
+    /// S1002 on 60E1, 1:40, gauge 1435 mm, back-to-back 1360 mm, with the
+    /// contact-angle forces.
+    fn default() -> Self {
+        ProfileContactSpec {
+            wheel: default_wheel(),
+            rail: default_rail(),
+            inclination: default_inclination(),
+            gauge_mm: default_gauge_mm(),
+            back_to_back_mm: default_back_to_back_mm(),
+            contact_angle_effects: true,
+            delta_r_table: None,
+        }
+    }
+}
+
+impl ProfileContactSpec {
+    /// The contact of a Δr table file (`model = "delta_r"`), with the
+    /// contact-angle forces if the table has angles.
+    pub fn delta_r(table: impl Into<PathBuf>) -> ProfileContactSpec {
+        ProfileContactSpec {
+            delta_r_table: Some(table.into()),
+            ..ProfileContactSpec::default()
+        }
+    }
+
+    /// `"profile"` or `"delta_r"`: the `model` of the scenario file.
+    pub fn model_name(&self) -> &'static str {
+        if self.delta_r_table.is_some() {
+            "delta_r"
+        } else {
+            "profile"
+        }
+    }
+
+    /// The assembly of the profiles: inclination, gauge and back-to-back,
+    /// the other values DESIGN.md §4 defaults.
+    pub fn assembly_parameters(&self) -> AssemblyParameters {
+        AssemblyParameters {
+            back_to_back_mm: self.back_to_back_mm,
+            ..AssemblyParameters::with_inclination_and_gauge(self.inclination, self.gauge_mm)
+        }
+    }
+
+    /// Checks the numbers; errors name the key (`inclination`, `gauge_mm`,
+    /// `back_to_back_mm`, `table`).
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`].
+    pub fn validate(&self) -> Result<()> {
+        if let Some(table) = &self.delta_r_table {
+            if table.as_os_str().is_empty() {
+                return Err(RailError::invalid(
+                    "table",
+                    "the Δr table file name is empty",
+                ));
+            }
+            return Ok(());
+        }
+        for (key, source) in [("wheel", &self.wheel), ("rail", &self.rail)] {
+            if source.path().is_some_and(|p| p.as_os_str().is_empty()) {
+                return Err(RailError::invalid(key, "the profile file name is empty"));
+            }
+        }
+        let n = self.inclination;
+        if n.is_nan() || n <= 1.0 {
+            return Err(RailError::invalid(
+                "inclination",
+                format!(
+                    "rail inclination 1:N needs N > 1 (40 means 1:40; inf for vertical rails), got {n}"
+                ),
+            ));
+        }
+        let g = self.gauge_mm;
+        if !(g.is_finite() && (1000.0..=2000.0).contains(&g)) {
+            return Err(RailError::invalid(
+                "gauge_mm",
+                format!("track gauge must lie in 1000…2000 mm, got {g}"),
+            ));
+        }
+        let b = self.back_to_back_mm;
+        if !(b.is_finite() && b > 0.0 && b < g) {
+            return Err(RailError::invalid(
+                "back_to_back_mm",
+                format!("back-to-back must be positive and below the gauge ({g} mm), got {b}"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Reads the files the contact needs (the profiles or the table) without
+    /// solving the contact: a quick check at load time.
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`] naming the key (`wheel`, `rail`,
+    /// `table`) for a file that cannot be read; the file's own
+    /// [`RailError::Parse`] (its name and line) for a malformed one.
+    pub fn check_files(&self) -> Result<()> {
+        let unreadable = |key: &str, what: &str, e: RailError| match e {
+            RailError::Io { path, source } => RailError::invalid(
+                key,
+                format!("cannot read the {what} `{}`: {source}", path.display()),
+            ),
+            other => other,
+        };
+        // A device or a directory is not a table (and /dev/zero would be
+        // read for ever).
+        let regular = |key: &str, what: &str, path: &Path| match std::fs::metadata(path) {
+            Ok(m) if !m.is_file() => Err(RailError::invalid(
+                key,
+                format!("the {what} `{}` is not a regular file", path.display()),
+            )),
+            _ => Ok(()),
+        };
+        match &self.delta_r_table {
+            Some(path) => {
+                regular("table", "Δr table", path)?;
+                ContactTable::from_csv_file(path)
+                    .map_err(|e| unreadable("table", "Δr table", e))?;
+            }
+            None => {
+                for (key, what, source) in [
+                    ("wheel", "wheel profile", &self.wheel),
+                    ("rail", "rail profile", &self.rail),
+                ] {
+                    if let Some(path) = source.path() {
+                        regular(key, what, path)?;
+                    }
+                    source.load().map_err(|e| unreadable(key, what, e))?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The contact table of this contact: the profiles' rigid contact solved
+    /// over ±15 mm at 0.01 mm ([`ContactTable::from_assembly`]), or the Δr
+    /// table read from its file.
+    ///
+    /// # Errors
+    /// Profile and table file errors (file and line), invalid assembly
+    /// values, contact-solution failures.
+    pub fn contact_table(&self) -> Result<ContactTable> {
+        match &self.delta_r_table {
+            Some(path) => ContactTable::from_csv_file(path),
+            None => {
+                let track = TrackAssembly::symmetric(
+                    self.assembly_parameters(),
+                    self.wheel.load()?,
+                    self.rail.load()?,
+                )?;
+                ContactTable::from_assembly(&track)
+            }
+        }
+    }
 }
 
 /// The wheel-rail contact model.
@@ -121,8 +323,104 @@ pub enum ContactSpec {
         /// Equivalent conicity, one value or `[λ1, λ2]`.
         conicity: ConicitySpec,
     },
-    /// Contact geometry from the wheel and rail profiles.
+    /// Nonlinear contact geometry: from the wheel and rail profiles, or
+    /// from a Δr table (`model = "delta_r"` in a scenario file, see
+    /// [`ProfileContactSpec::delta_r_table`]).
     Profile(ProfileContactSpec),
+}
+
+impl ContactSpec {
+    /// `"linear"`, `"profile"` or `"delta_r"`.
+    pub fn model_name(&self) -> &'static str {
+        match self {
+            ContactSpec::Linear { .. } => "linear",
+            ContactSpec::Profile(p) => p.model_name(),
+        }
+    }
+
+    /// Checks the values; errors name the key within the table.
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`].
+    pub fn validate(&self) -> Result<()> {
+        match self {
+            ContactSpec::Linear { conicity } => {
+                for (i, l) in conicity.values().iter().enumerate() {
+                    if !(l.is_finite() && *l >= 0.0) {
+                        return Err(RailError::invalid(
+                            "conicity",
+                            format!(
+                                "conicity of wheelset {} must be non-negative, got {l}",
+                                i + 1
+                            ),
+                        ));
+                    }
+                }
+                Ok(())
+            }
+            ContactSpec::Profile(p) => p.validate(),
+        }
+    }
+}
+
+/// The `[contact]` table as written in a file (paths not yet resolved).
+#[derive(Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+enum RawContact {
+    Linear { conicity: ConicitySpec },
+    Profile(RawProfileContact),
+    DeltaR(RawDeltaRContact),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawProfileContact {
+    wheel: Option<String>,
+    rail: Option<String>,
+    inclination: Option<f64>,
+    gauge_mm: Option<f64>,
+    back_to_back_mm: Option<f64>,
+    contact_angle_effects: Option<bool>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDeltaRContact {
+    table: String,
+    contact_angle_effects: Option<bool>,
+}
+
+impl RawContact {
+    /// The spec, with relative file paths taken relative to `base_dir`.
+    fn resolve(self, base_dir: &Path) -> ContactSpec {
+        match self {
+            RawContact::Linear { conicity } => ContactSpec::Linear { conicity },
+            RawContact::Profile(p) => {
+                let d = ProfileContactSpec::default();
+                ContactSpec::Profile(ProfileContactSpec {
+                    wheel: p
+                        .wheel
+                        .map_or(d.wheel, |w| ProfileSource::wheel(&w).relative_to(base_dir)),
+                    rail: p
+                        .rail
+                        .map_or(d.rail, |r| ProfileSource::rail(&r).relative_to(base_dir)),
+                    inclination: p.inclination.unwrap_or(d.inclination),
+                    gauge_mm: p.gauge_mm.unwrap_or(d.gauge_mm),
+                    back_to_back_mm: p.back_to_back_mm.unwrap_or(d.back_to_back_mm),
+                    contact_angle_effects: p.contact_angle_effects.unwrap_or(true),
+                    delta_r_table: None,
+                })
+            }
+            RawContact::DeltaR(t) => ContactSpec::Profile(ProfileContactSpec {
+                contact_angle_effects: t.contact_angle_effects.unwrap_or(true),
+                ..ProfileContactSpec::delta_r(if t.table.is_empty() {
+                    PathBuf::new()
+                } else {
+                    base_dir.join(&t.table)
+                })
+            }),
+        }
+    }
 }
 
 fn default_substep_s() -> f64 {
@@ -229,20 +527,30 @@ pub struct Scenario {
     pub description: String,
     /// Constant speed (m/s).
     pub speed_mps: f64,
-    /// Seed of the irregularity, the sensor noise and the recording noise.
+    /// Seed of the irregularity, the sensor noise, the recording noise and
+    /// the truth vehicle's draw.
     pub seed: u64,
     /// Simulated time (s).
     pub duration_s: f64,
     /// Position of the bogie centre at t = 0 (m along the track).
     pub start_distance_m: f64,
-    /// The vehicle.
+    /// The nominal vehicle (what an estimator is told); the simulator
+    /// integrates [`Scenario::truth_vehicle`], drawn around it.
     pub vehicle: VehicleParams,
+    /// Uncertainty of the truth vehicle (`[vehicle.uncertainty]`; all zero:
+    /// the truth vehicle is [`Scenario::vehicle`]).
+    pub vehicle_uncertainty: VehicleUncertainty,
     /// The design track.
     pub layout: TrackLayout,
     /// Lateral alignment irregularity; `None` for perfect track.
     pub irregularity: Option<IrregularitySpec>,
-    /// The wheel-rail contact.
+    /// The wheel-rail contact (of both wheelsets unless
+    /// [`Scenario::trailing_contact`] is given).
     pub contact: ContactSpec,
+    /// The trailing wheelset's contact (`[trailing_contact]`), if it differs
+    /// from the leading one's. With linear contact each wheelset takes its
+    /// own element of its contact's conicity (`[λ1, λ2]`: λ2 here).
+    pub trailing_contact: Option<ContactSpec>,
     /// Integration and sampling.
     pub simulation: SimulationSettings,
     /// Sensor noise.
@@ -275,9 +583,11 @@ struct ScenarioToml {
     #[serde(default)]
     start_distance_m: f64,
     #[serde(default)]
-    vehicle: VehicleParamsToml,
+    vehicle: ScenarioVehicleToml,
     track: TrackToml,
-    contact: ContactSpec,
+    contact: RawContact,
+    #[serde(default)]
+    trailing_contact: Option<RawContact>,
     #[serde(default)]
     simulation: SimulationSettings,
     #[serde(default)]
@@ -324,6 +634,52 @@ fn key_line(text: &str, table: &str, key: &str) -> usize {
     0
 }
 
+/// The `[vehicle.uncertainty]` table: each key at its own line, unknown
+/// keys and σ out of range named with their line.
+fn uncertainty_from_toml(
+    table: Option<&BTreeMap<String, toml::Spanned<f64>>>,
+    text: &str,
+    source_name: &str,
+) -> Result<VehicleUncertainty> {
+    let mut u = VehicleUncertainty::default();
+    let Some(table) = table else {
+        return Ok(u);
+    };
+    for (key, value) in table {
+        let line = line_of(text, value.span().start);
+        let field = format!("vehicle.uncertainty.{key}");
+        let slot = match key.as_str() {
+            "creep" => &mut u.creep,
+            "suspension" => &mut u.suspension,
+            "mass" => &mut u.mass,
+            "creep_spread" => &mut u.creep_spread,
+            _ => {
+                return Err(RailError::parse(
+                    source_name,
+                    line,
+                    Some(&field),
+                    "unknown key; expected one of creep, creep_spread, suspension, mass",
+                ));
+            }
+        };
+        *slot = *value.get_ref();
+        let mut one = VehicleUncertainty::default();
+        match key.as_str() {
+            "creep" => one.creep = *slot,
+            "suspension" => one.suspension = *slot,
+            "mass" => one.mass = *slot,
+            _ => one.creep_spread = *slot,
+        }
+        one.validate().map_err(|e| match e {
+            RailError::InvalidParameter { message, .. } => {
+                RailError::parse(source_name, line, Some(&field), message)
+            }
+            other => other,
+        })?;
+    }
+    Ok(u)
+}
+
 impl Scenario {
     /// Names of the scenarios of the paper shipped with the crate.
     pub const PAPER_NAMES: [&'static str; 3] =
@@ -358,7 +714,8 @@ impl Scenario {
         Scenario::from_toml_str(text, &format!("scenarios/{n}.toml"))
     }
 
-    /// Reads a scenario file.
+    /// Reads a scenario file. File paths in it (profiles, tables) are
+    /// relative to the file's directory.
     ///
     /// # Errors
     /// [`RailError::Io`] if it cannot be read; otherwise as
@@ -369,10 +726,12 @@ impl Scenario {
             path: path.to_owned(),
             source,
         })?;
-        Scenario::from_toml_str(&text, &path.display().to_string())
+        let dir = path.parent().unwrap_or(Path::new(""));
+        Scenario::from_toml_str_in(&text, &path.display().to_string(), dir)
     }
 
-    /// Parses and validates a scenario from TOML text.
+    /// Parses and validates a scenario from TOML text; file paths in it are
+    /// relative to the current directory (see [`Scenario::from_toml_str_in`]).
     ///
     /// # Errors
     /// [`RailError::Parse`] naming `source_name`, the line and the dotted
@@ -397,6 +756,37 @@ impl Scenario {
     /// assert_eq!(e.to_string(), "short.toml:11: field `simulation.substep_s`: must be positive and finite, got -1");
     /// ```
     pub fn from_toml_str(text: &str, source_name: &str) -> Result<Scenario> {
+        Scenario::from_toml_str_in(text, source_name, Path::new(""))
+    }
+
+    /// [`Scenario::from_toml_str`] with relative file paths taken relative
+    /// to `base_dir`. The profile and table files are read (not solved) to
+    /// check them: a missing one is an error at the scenario's line and key
+    /// (`contact.wheel`), a malformed one the file's own error with its line.
+    ///
+    /// # Errors
+    /// As [`Scenario::from_toml_str`]; profile and table file errors.
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::simulator::Scenario;
+    /// use std::path::Path;
+    /// let text = r#"
+    /// name = "worn"
+    /// speed_kmh = 100.0
+    /// [[track.segments]]
+    /// type = "tangent"
+    /// length_m = 100.0
+    /// [contact]
+    /// model = "delta_r"
+    /// table = "dr_worn.csv"
+    /// "#;
+    /// let e = Scenario::from_toml_str_in(text, "worn.toml", Path::new("/nonexistent")).unwrap_err();
+    /// let msg = e.to_string();
+    /// assert!(msg.starts_with("worn.toml:9: field `contact.table`: cannot read"), "{msg}");
+    /// assert!(msg.contains("/nonexistent/dr_worn.csv"), "{msg}");
+    /// ```
+    pub fn from_toml_str_in(text: &str, source_name: &str, base_dir: &Path) -> Result<Scenario> {
         let raw: ScenarioToml =
             toml::from_str(text).map_err(|e| toml_error(&e, text, source_name))?;
         let at = |table: &str, e: RailError| -> RailError {
@@ -410,7 +800,10 @@ impl Scenario {
                 other => other,
             }
         };
-        let vehicle = VehicleParams::from_raw(&raw.vehicle, text, source_name, "vehicle.")?;
+        let vehicle =
+            VehicleParams::from_raw(&raw.vehicle.overrides(), text, source_name, "vehicle.")?;
+        let vehicle_uncertainty =
+            uncertainty_from_toml(raw.vehicle.uncertainty.as_ref(), text, source_name)?;
         let segments = segments_from_toml(raw.track.segments, text, source_name, "track.segments")?;
         let segments_line = text
             .find("[[track.segments]]")
@@ -461,15 +854,17 @@ impl Scenario {
             duration_s,
             start_distance_m: raw.start_distance_m,
             vehicle,
+            vehicle_uncertainty,
             layout,
             irregularity: raw.track.irregularity,
-            contact: raw.contact,
+            contact: raw.contact.resolve(base_dir),
+            trailing_contact: raw.trailing_contact.map(|c| c.resolve(base_dir)),
             simulation: raw.simulation,
             sensors: raw.sensors,
             recording: raw.recording,
             initial_state,
         };
-        scenario.validate().map_err(|e| match e {
+        let locate = |e: RailError| match e {
             RailError::InvalidParameter { field, message } => {
                 let (table, key) = match field.rsplit_once('.') {
                     Some((t, k)) => (t.to_owned(), k.to_owned()),
@@ -494,7 +889,17 @@ impl Scenario {
                 )
             }
             other => other,
-        })?;
+        };
+        scenario.validate().map_err(locate)?;
+        for (table, spec) in [
+            ("contact", Some(&scenario.contact)),
+            ("trailing_contact", scenario.trailing_contact.as_ref()),
+        ] {
+            if let Some(ContactSpec::Profile(p)) = spec {
+                p.check_files()
+                    .map_err(|e| locate(crate::simulator::prefix_field(e, &format!("{table}."))))?;
+            }
+        }
         Ok(scenario)
     }
 
@@ -575,44 +980,64 @@ impl Scenario {
             irr.validate()
                 .map_err(|e| crate::simulator::prefix_field(e, "track.irregularity."))?;
         }
-        match &self.contact {
-            ContactSpec::Linear { conicity } => {
-                for (i, l) in conicity.values().iter().enumerate() {
-                    if !(l.is_finite() && *l >= 0.0) {
-                        return Err(RailError::invalid(
-                            "contact.conicity",
-                            format!(
-                                "conicity of wheelset {} must be non-negative, got {l}",
-                                i + 1
-                            ),
-                        ));
-                    }
-                }
-            }
-            ContactSpec::Profile(p) => {
-                if p.wheel != "s1002" {
-                    return Err(RailError::invalid(
-                        "contact.wheel",
-                        format!(
-                            "only the built-in \"s1002\" is supported, got \"{}\"",
-                            p.wheel
-                        ),
-                    ));
-                }
-                if p.rail != "60e1" {
-                    return Err(RailError::invalid(
-                        "contact.rail",
-                        format!(
-                            "only the built-in \"60e1\" is supported, got \"{}\"",
-                            p.rail
-                        ),
-                    ));
-                }
-                positive("contact.inclination", p.inclination)?;
-                positive("contact.gauge_mm", p.gauge_mm)?;
-            }
+        self.vehicle_uncertainty
+            .validate()
+            .map_err(|e| crate::simulator::prefix_field(e, "vehicle.uncertainty."))?;
+        self.contact
+            .validate()
+            .map_err(|e| crate::simulator::prefix_field(e, "contact."))?;
+        if let Some(c) = &self.trailing_contact {
+            c.validate()
+                .map_err(|e| crate::simulator::prefix_field(e, "trailing_contact."))?;
         }
         Ok(())
+    }
+
+    /// The contact of wheelset `i` (0 leading, 1 trailing): the
+    /// `[trailing_contact]` for the trailing one if given, else `[contact]`.
+    pub fn wheelset_contact(&self, i: usize) -> &ContactSpec {
+        match (i, &self.trailing_contact) {
+            (1, Some(c)) => c,
+            _ => &self.contact,
+        }
+    }
+
+    /// The truth vehicle and the factors drawn for it: the nominal
+    /// [`Scenario::vehicle`] with the [`Scenario::vehicle_uncertainty`]
+    /// drawn from the scenario's seed (ChaCha20 stream 3, see
+    /// [`crate::vehicle::uncertainty`]).
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`] (`vehicle.uncertainty.*`,
+    /// `vehicle.*`) for invalid values.
+    pub fn truth_vehicle_draw(&self) -> Result<VehicleDraw> {
+        self.vehicle_uncertainty
+            .validate()
+            .map_err(|e| crate::simulator::prefix_field(e, "vehicle.uncertainty."))?;
+        self.vehicle_uncertainty
+            .draw(&self.vehicle, self.seed)
+            .map_err(|e| crate::simulator::prefix_field(e, "vehicle."))
+    }
+
+    /// The vehicle the simulator integrates: [`Scenario::vehicle`] with the
+    /// uncertainty drawn (equal to it bit for bit when every σ is 0).
+    ///
+    /// # Errors
+    /// As [`Scenario::truth_vehicle_draw`].
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::simulator::Scenario;
+    /// let mut s = Scenario::paper("tangent-1in40")?;
+    /// assert_eq!(s.truth_vehicle()?, s.vehicle); // no [vehicle.uncertainty]
+    /// s.vehicle_uncertainty.suspension = 0.1;
+    /// let truth = s.truth_vehicle()?;
+    /// assert_ne!(truth.k_y_n_per_m, s.vehicle.k_y_n_per_m);
+    /// assert_eq!(truth.f11_n, s.vehicle.f11_n); // creep σ is still 0
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
+    pub fn truth_vehicle(&self) -> Result<VehicleParams> {
+        Ok(self.truth_vehicle_draw()?.vehicle)
     }
 
     /// Distance of the bogie centre at time `t_s` (m).
