@@ -770,6 +770,108 @@ fn bad_input_scenario_file() {
     bad_input(&o, &format!("{}:3", c.display()));
 }
 
+/// A short tangent scenario whose contact is the EN 15302 case E1 as a Δr
+/// table beside it (`table` names it relative to the scenario), with
+/// uncertain vehicle parameters.
+fn delta_r_scenario(dir: &Path, table: &str) -> PathBuf {
+    let text = format!(
+        "name = \"e1-table\"\nspeed_kmh = 200.0\nseed = 4\nduration_s = 0.3\n\n\
+         [vehicle.uncertainty]\ncreep = 0.2\nsuspension = 0.1\n\n\
+         [[track.segments]]\ntype = \"tangent\"\nlength_m = 100.0\n\n\
+         [contact]\nmodel = \"delta_r\"\ntable = \"{table}\"\n"
+    );
+    let path = dir.join("e1.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn simulate_with_a_delta_r_table_writes_the_truth_conicity_and_the_truth_vehicle() {
+    let dir = tempfile::tempdir().unwrap();
+    let fixture =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures/en15302-annex-e/dr_E1.csv");
+    std::fs::copy(&fixture, dir.path().join("dr_E1.csv")).unwrap();
+    let scenario = delta_r_scenario(dir.path(), "dr_E1.csv");
+    let out = dir.path().join("sim");
+    let o = conicity(&["simulate", s(&scenario), "--out", s(&out)]);
+    ok(&o);
+    // The four files, each listed, none left in staging.
+    let text = stdout(&o);
+    let listed: Vec<&str> = text.lines().collect();
+    assert_eq!(listed.len(), 4, "{listed:?}");
+    for name in [
+        "measurements.csv",
+        "truth.csv",
+        "track_geometry_recorded.csv",
+        "vehicle_truth.toml",
+    ] {
+        assert!(out.join(name).exists(), "{name}");
+        assert!(
+            listed.iter().any(|l| l.ends_with(name)),
+            "{name} not listed"
+        );
+    }
+    assert_eq!(
+        std::fs::read_dir(&out).unwrap().count(),
+        4,
+        "no staging left"
+    );
+    let (header, rows) = read_csv(&out.join("truth.csv"));
+    let n = header.len();
+    assert_eq!(
+        &header[n - 2..],
+        ["tan_gamma_e_3mm_true_1", "tan_gamma_e_3mm_true_2"]
+    );
+    assert_eq!(rows.len(), 301);
+    // The EN 15302 kinematic value of the table, the same every row.
+    let dr = models_rail::conicity::DeltaRFunction::from_csv_file(&fixture).unwrap();
+    let want = models_rail::conicity::kinematic(&dr, 3.0)
+        .unwrap()
+        .tan_gamma_e;
+    for r in &rows {
+        for v in &r[n - 2..] {
+            assert!((v.unwrap() - want).abs() < 1e-9, "{v:?} vs {want}");
+        }
+    }
+    // The truth vehicle: the nominal one drawn as the library draws it.
+    let truth = VehicleParams::from_toml_file(out.join("vehicle_truth.toml")).unwrap();
+    let lib = Scenario::from_file(&scenario).unwrap();
+    assert_eq!(truth, lib.truth_vehicle().unwrap());
+    assert_ne!(truth, lib.vehicle);
+}
+
+#[test]
+fn simulate_with_a_missing_delta_r_table_names_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = delta_r_scenario(dir.path(), "no_such_table.csv");
+    let out = dir.path().join("sim");
+    let o = conicity(&["simulate", s(&scenario), "--out", s(&out)]);
+    bad_input(
+        &o,
+        &format!("{}:16: field `contact.table`", scenario.display()),
+    );
+    bad_input(
+        &o,
+        &dir.path().join("no_such_table.csv").display().to_string(),
+    );
+    assert!(!out.join("truth.csv").exists());
+    // A table with a bad row: that file and its line.
+    std::fs::write(
+        dir.path().join("bad.csv"),
+        "y_mm,delta_r_mm\n-1,-0.2\n0,0\n1,0.2.0\n",
+    )
+    .unwrap();
+    let scenario = delta_r_scenario(dir.path(), "bad.csv");
+    let o = conicity(&["simulate", s(&scenario), "--out", s(&out)]);
+    bad_input(
+        &o,
+        &format!(
+            "{}:4: field `delta_r_mm`",
+            dir.path().join("bad.csv").display()
+        ),
+    );
+}
+
 #[test]
 fn bad_input_track_geometry_without_distance() {
     let dir = tempfile::tempdir().unwrap();

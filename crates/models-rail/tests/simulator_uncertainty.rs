@@ -140,8 +140,9 @@ fn the_same_seed_gives_the_same_draw_and_other_seeds_other_draws() {
     assert_eq!(a, b);
     s.seed = 2;
     let c = s.truth_vehicle_draw().unwrap();
-    for k in 0..DRAWN_FIELDS.len() {
-        assert_ne!(a.factors[k].1, c.factors[k].1, "{}", DRAWN_FIELDS[k]);
+    for (fa, fc) in a.factors.iter().zip(&c.factors) {
+        assert_eq!(fa.0, fc.0);
+        assert_ne!(fa.1, fc.1, "{}", fa.0);
     }
     // Geometry is never drawn.
     for v in [&a.vehicle, &c.vehicle] {
