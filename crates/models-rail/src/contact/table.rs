@@ -74,6 +74,21 @@ impl ContactTable {
     ///
     /// # Errors
     /// Contact-solution failures.
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::contact::{AssemblyParameters, ContactTable, TrackAssembly};
+    /// use models_rail::profile::ProfileSource;
+    /// let params = AssemblyParameters { back_to_back_mm: 1358.0, ..AssemblyParameters::default() };
+    /// let track = TrackAssembly::symmetric(
+    ///     params,
+    ///     ProfileSource::S1002.load()?,
+    ///     ProfileSource::Rail60E1.load()?,
+    /// )?;
+    /// let table = ContactTable::from_assembly(&track)?;
+    /// assert!(table.has_contact_angles() && table.delta_r_m(0.003) > 0.0);
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
     pub fn from_assembly(track: &TrackAssembly) -> Result<ContactTable> {
         let sweep = ContactSweep::compute(track, &SweepOptions::default())?;
         ContactTable::from_sweep(&sweep)

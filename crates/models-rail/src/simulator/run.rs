@@ -200,6 +200,18 @@ impl Simulator {
 
     /// The vehicle the simulator integrates (the truth vehicle: the
     /// scenario's nominal one with its uncertainty drawn).
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::simulator::{Scenario, Simulator};
+    /// let mut s = Scenario::paper("tangent-1in40")?;
+    /// s.duration_s = 0.01;
+    /// s.vehicle_uncertainty.creep = 0.3;
+    /// let sim = Simulator::new(&s)?;
+    /// assert_eq!(sim.vehicle(), &s.truth_vehicle()?);
+    /// assert_ne!(sim.vehicle().f22_n, s.vehicle.f22_n);
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
     pub fn vehicle(&self) -> &VehicleParams {
         &self.model.p
     }
@@ -229,6 +241,18 @@ impl Simulator {
 
     /// The contact table of wheelset `i` (0 leading, 1 trailing); `None`
     /// for linear contact or `i > 1`.
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::simulator::{Scenario, Simulator};
+    /// let mut s = Scenario::paper("curves-s1002-1in40")?;
+    /// s.duration_s = 0.01;
+    /// let sim = Simulator::new(&s)?;
+    /// let table = sim.contact_table(1).expect("profile contact");
+    /// let at_3mm = table.equivalent_conicity_fn().tan_gamma_e(0.003);
+    /// assert_eq!(sim.tan_gamma_e_3mm_true(), [at_3mm, at_3mm]);
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
     pub fn contact_table(&self, i: usize) -> Option<&ContactTable> {
         self.model.contact.wheelsets.get(i).and_then(|w| w.table())
     }

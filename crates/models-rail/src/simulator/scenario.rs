@@ -995,6 +995,17 @@ impl Scenario {
 
     /// The contact of wheelset `i` (0 leading, 1 trailing): the
     /// `[trailing_contact]` for the trailing one if given, else `[contact]`.
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::simulator::{ContactSpec, ConicitySpec, Scenario};
+    /// let mut s = Scenario::paper("tangent-1in40")?;
+    /// assert_eq!(s.wheelset_contact(1), &s.contact);
+    /// s.trailing_contact = Some(ContactSpec::Linear { conicity: ConicitySpec::Both(0.25) });
+    /// assert_eq!(s.wheelset_contact(1).model_name(), "linear");
+    /// assert_ne!(s.wheelset_contact(1), &s.contact);
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
     pub fn wheelset_contact(&self, i: usize) -> &ContactSpec {
         match (i, &self.trailing_contact) {
             (1, Some(c)) => c,

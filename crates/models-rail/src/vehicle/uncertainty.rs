@@ -179,6 +179,19 @@ impl VehicleUncertainty {
     /// # Errors
     /// [`RailError::InvalidParameter`] for σ out of range or an invalid
     /// nominal vehicle.
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::vehicle::{VehicleParams, VehicleUncertainty};
+    /// let nominal = VehicleParams::design_default()?;
+    /// let u = VehicleUncertainty { suspension: 0.1, mass: 0.05, ..VehicleUncertainty::default() };
+    /// let draw = u.draw(&nominal, 42)?;
+    /// let k_y = draw.factor("k_y_n_per_m").unwrap();
+    /// assert!((k_y - 1.0).abs() <= 0.3); // |z| ≤ 3
+    /// assert_eq!(draw.factor("l_w_m"), Some(1.0)); // geometry is not drawn
+    /// assert_eq!(VehicleUncertainty::default().draw(&nominal, 42)?.vehicle, nominal);
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
     pub fn draw(&self, nominal: &VehicleParams, seed: u64) -> Result<VehicleDraw> {
         self.validate()?;
         nominal.validate()?;
