@@ -364,10 +364,7 @@ fn in_process(
         models_rail::estimator::TrackGeometry::Recorded => {
             let d: Vec<f64> = run.record.iter().map(|r| r.distance_m).collect();
             let a: Vec<f64> = run.record.iter().map(|r| r.alignment_m).collect();
-            Some(
-                AlignmentRecord::new(&d, &a, config.record_smoothing_m, config.record_noise_m)
-                    .unwrap(),
-            )
+            Some(AlignmentRecord::for_config(&d, &a, config).unwrap())
         }
         _ => None,
     };

@@ -137,20 +137,13 @@ pub fn estimate(
             ));
         }
         (g, Some(t)) => {
-            let (smoothing, noise) = match g {
+            Some(match g {
                 // An exact alignment is taken as it is.
-                TrackGeometry::Exact => (0.0, 0.0),
-                _ => (
-                    config.estimator.record_smoothing_m,
-                    config.estimator.record_noise_m,
-                ),
-            };
-            Some(AlignmentRecord::new(
-                &t.distance_m,
-                &t.alignment_m,
-                smoothing,
-                noise,
-            )?)
+                TrackGeometry::Exact => {
+                    AlignmentRecord::new(&t.distance_m, &t.alignment_m, 0.0, 0.0)?
+                }
+                _ => AlignmentRecord::for_config(&t.distance_m, &t.alignment_m, &config.estimator)?,
+            })
         }
     };
     drop(table);

@@ -79,8 +79,7 @@ fn ten_million_steps_keep_the_covariance_positive_definite_and_memory_flat() {
             filter,
             ..EstimatorConfig::default()
         };
-        let record =
-            AlignmentRecord::new(&s, &a, config.record_smoothing_m, config.record_noise_m).unwrap();
+        let record = AlignmentRecord::for_config(&s, &a, &config).unwrap();
         let setup = EstimatorSetup {
             alignment_record: Some(record.clone()),
             ..EstimatorSetup::for_scenario(&scenario)

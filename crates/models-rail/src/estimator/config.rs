@@ -89,6 +89,21 @@ pub enum ParameterPrediction {
     ConicitySlope,
 }
 
+/// How a track-geometry record is smoothed before the estimator uses it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum RecordFilter {
+    /// The Wiener smoother fitted to the record's own spectrum and the
+    /// configured noise ([`WienerSmoother`]): the error it leaves is
+    /// uncorrelated with the smoothed record, which keeps the conicity
+    /// estimate free of the errors-in-variables bias (the default).
+    #[default]
+    Wiener,
+    /// A Gaussian kernel of the configured standard deviation
+    /// (`record_smoothing_m`; 0 = none).
+    Gaussian,
+}
+
 /// The initial state covariance.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -214,7 +229,10 @@ pub struct EstimatorConfig {
     pub process_noise: ProcessNoise,
     /// Sensor noise assumed by the filter.
     pub sensor_noise: SensorNoiseModel,
-    /// Gaussian smoothing of a recorded alignment (m; 0 = none).
+    /// How a recorded alignment is smoothed (default: the Wiener smoother).
+    pub record_filter: RecordFilter,
+    /// Gaussian smoothing of a recorded alignment (m; 0 = none), for
+    /// `record_filter = "gaussian"`.
     pub record_smoothing_m: f64,
     /// White noise of the recorded alignment points (m).
     pub record_noise_m: f64,
@@ -252,6 +270,7 @@ impl Default for EstimatorConfig {
             conicity_bounds: [0.01, 1.0],
             process_noise: ProcessNoise::default(),
             sensor_noise: SensorNoiseModel::default(),
+            record_filter: RecordFilter::Wiener,
             record_smoothing_m: 0.35,
             record_noise_m: 3e-4,
             nis_window: 1000,

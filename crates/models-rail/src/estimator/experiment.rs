@@ -228,12 +228,7 @@ pub fn run_on(
         TrackGeometry::Recorded => {
             let s: Vec<f64> = run.record.iter().map(|r| r.distance_m).collect();
             let a: Vec<f64> = run.record.iter().map(|r| r.alignment_m).collect();
-            Some(AlignmentRecord::new(
-                &s,
-                &a,
-                config.record_smoothing_m,
-                config.record_noise_m,
-            )?)
+            Some(AlignmentRecord::for_config(&s, &a, config)?)
         }
         _ => None,
     };

@@ -11,13 +11,15 @@ pub mod fast;
 pub mod model;
 pub mod paper;
 pub mod parameter_process;
+pub mod profile_model;
+pub mod record_filter;
 pub mod run;
 mod step_table;
 pub mod track_input;
 
 pub use config::{
     Discretisation, EstimatorConfig, FilterKind, InitialCovariance, ParameterPrediction,
-    ProcessNoise, SensorNoiseModel, TrackGeometry,
+    ProcessNoise, RecordFilter, SensorNoiseModel, TrackGeometry,
 };
 pub use discrete::DiscreteModel;
 pub use experiment::{

@@ -11,46 +11,33 @@
 //! | `comparison` | every filter in every track-geometry mode and discretisation, tuned | all six | all three | both |
 //! | `best` | the best estimator, tuned, on every scenario, the two added runs included | `jekf` | recorded | rk4 |
 //!
-//! Two runs are added to the paper's scenarios for Np (the slope of the
+//! One run is added to the paper's scenarios for Np (the slope of the
 //! conicity function between 2 and 4 mm amplitude), because the
 //! deterministic curve keeps the wheelsets within 0.6 mm of the centre
-//! (docs/simulator.md) and never visits that range:
+//! (docs/simulator.md) and never visits that range: [`NP_SCENARIO`]
+//! (`curves-s1002-1in40-erri`), `curves-s1002-1in40` with the ERRI-low
+//! alignment of the tangent scenarios. (Before the ERRI amplitudes were
+//! corrected, DESIGN.md §5, that alignment was 1.38× too large and took the
+//! leading wheelset to the flange, and the Np run used half of it.)
 //!
-//! - [`NP_SCENARIO`] (`curves-s1002-1in40-erri-half`): `curves-s1002-1in40`
-//!   with the ERRI-low alignment at half its amplitude, chosen so that the
-//!   wheelset amplitudes centre on the Np range (about half of the samples
-//!   in 2–4 mm, `np_range_fraction`);
-//! - [`ERRI_SCENARIO`] (`curves-s1002-1in40-erri`): the same with the full
-//!   ERRI-low alignment of the tangent scenarios, whose leading wheelset
-//!   reaches the flange (7–8 mm): reported as the hard case.
-//!
-//! docs/results.md ("Np") gives the reasons and both results.
+//! docs/results.md ("Np") gives the result.
 
 use serde::{Deserialize, Serialize};
 
 use super::config::{
     Discretisation, EstimatorConfig, FilterKind, InitialCovariance, ParameterPrediction,
-    ProcessNoise, TrackGeometry,
+    ProcessNoise, RecordFilter, TrackGeometry,
 };
 use super::experiment::RunMetrics;
 use crate::Result;
 use crate::simulator::{ContactSpec, Scenario};
 use crate::track::{ErriLevel, IrregularitySpec, Segment};
 
-/// Name of the Np run: the curves with the ERRI-low lateral alignment at
-/// half its amplitude ([`NP_ALIGNMENT_SCALE`]).
-pub const NP_SCENARIO: &str = "curves-s1002-1in40-erri-half";
-
-/// Factor on the ERRI-low amplitudes in the Np run (the alignment's RMS
-/// over 3–150 m 1.43 mm instead of 2.86 mm).
-pub const NP_ALIGNMENT_SCALE: f64 = 0.5;
-
-/// Name of the curves with the full ERRI-low alignment (the hard case of
-/// the Np estimate: flange contact on the leading wheelset).
-pub const ERRI_SCENARIO: &str = "curves-s1002-1in40-erri";
+/// Name of the Np run: the curves with the ERRI-low lateral alignment.
+pub const NP_SCENARIO: &str = "curves-s1002-1in40-erri";
 
 /// Whether `name` is one of the runs added to the paper's scenarios
-/// ([`NP_SCENARIO`], [`ERRI_SCENARIO`]).
+/// ([`NP_SCENARIO`]).
 ///
 /// ```
 /// use models_rail::estimator::paper::{NP_SCENARIO, is_added_scenario};
@@ -58,7 +45,7 @@ pub const ERRI_SCENARIO: &str = "curves-s1002-1in40-erri";
 /// assert!(!is_added_scenario("tangent-1in40"));
 /// ```
 pub fn is_added_scenario(name: &str) -> bool {
-    name == NP_SCENARIO || name == ERRI_SCENARIO
+    name == NP_SCENARIO
 }
 
 /// A group of runs.
@@ -190,6 +177,15 @@ pub fn for_scenario(
             }
         }
     }
+    // A scenario without irregularity records pure noise: the Wiener
+    // smoother then has no signal to match and smooths down to its lowest
+    // cut-off (12.6 m), and the slowly varying noise it leaves is taken up
+    // by the filter as curvature (the curve scenario's largest curvature
+    // estimate 6–9 % high in seeds 1–8, against 3–5 % with the Gaussian
+    // kernel; docs/estimator.md). The Gaussian kernel stays there.
+    if scenario.irregularity.is_none() {
+        config.record_filter = RecordFilter::Gaussian;
+    }
     let curved = scenario
         .layout
         .segments()
@@ -220,26 +216,13 @@ pub fn paper_plan(options: PlanOptions) -> Result<PaperPlan> {
         }
         scenarios.push((name.to_owned(), s));
     }
-    for (name, scale, what) in [
-        (
-            NP_SCENARIO,
-            NP_ALIGNMENT_SCALE,
-            "with the ERRI-low lateral alignment at half amplitude (the Np run)",
-        ),
-        (
-            ERRI_SCENARIO,
-            1.0,
-            "with the ERRI-low lateral alignment (flange contact on the leading wheelset)",
-        ),
-    ] {
+    {
         let mut run = Scenario::paper("curves-s1002-1in40")?;
-        run.name = name.to_owned();
-        run.description = format!("curves-s1002-1in40 {what}");
-        run.irregularity = Some(IrregularitySpec {
-            scale,
-            ..IrregularitySpec::new(ErriLevel::Low)
-        });
-        scenarios.push((name.to_owned(), run));
+        run.name = NP_SCENARIO.to_owned();
+        run.description =
+            "curves-s1002-1in40 with the ERRI-low lateral alignment (the Np run)".to_owned();
+        run.irregularity = Some(IrregularitySpec::new(ErriLevel::Low));
+        scenarios.push((NP_SCENARIO.to_owned(), run));
     }
 
     let mut configs = Vec::new();

@@ -14,6 +14,8 @@
 //! standard deviation is the noise after smoothing and whose correlation
 //! length is the kernel's integral scale σ_s √π.
 
+use super::config::{EstimatorConfig, RecordFilter};
+use super::record_filter::WienerSmoother;
 use crate::{RailError, Result};
 
 /// The statistics of a record's remaining error after smoothing.
@@ -120,6 +122,77 @@ impl AlignmentRecord {
             alignment_m: smoothed,
             error,
         })
+    }
+
+    /// A record smoothed as `filter` says: [`RecordFilter::Gaussian`] as
+    /// [`AlignmentRecord::new`] with `smoothing_sigma_m`;
+    /// [`RecordFilter::Wiener`] by the Wiener smoother fitted to this record
+    /// and the noise `noise_m` (on a non-uniform grid the spectrum is
+    /// estimated from the record resampled at its mean spacing).
+    ///
+    /// # Errors
+    /// As [`AlignmentRecord::new`]; for the Wiener smoother also a record of
+    /// fewer than 512 points or a noise of zero.
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::estimator::{AlignmentRecord, RecordFilter};
+    /// let s: Vec<f64> = (0..=4000).map(|k| k as f64 * 0.25).collect();
+    /// let a: Vec<f64> = s.iter().map(|x| 1e-3 * (x / 10.0).sin() + 2e-4 * (x * 37.0).sin()).collect();
+    /// let rec = AlignmentRecord::filtered(&s, &a, RecordFilter::Wiener, 0.0, 3e-4)?;
+    /// // The 63 m wavelength passes, the 0.17 m one (noise-like) is gone.
+    /// assert!((rec.alignment_at(500.0)? - 1e-3 * 50f64.sin()).abs() < 2e-5);
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
+    pub fn filtered(
+        distance_m: &[f64],
+        alignment_m: &[f64],
+        filter: RecordFilter,
+        smoothing_sigma_m: f64,
+        noise_m: f64,
+    ) -> Result<Self> {
+        match filter {
+            RecordFilter::Gaussian => {
+                Self::new(distance_m, alignment_m, smoothing_sigma_m, noise_m)
+            }
+            RecordFilter::Wiener => {
+                // Validation of the points as for the Gaussian path.
+                let raw = Self::new(distance_m, alignment_m, 0.0, noise_m)?;
+                let n = distance_m.len();
+                let spacing = (distance_m[n - 1] - distance_m[0]) / (n - 1) as f64;
+                let uniform: Vec<f64> = (0..n)
+                    .map(|k| raw.alignment_at(distance_m[0] + k as f64 * spacing))
+                    .collect::<Result<_>>()?;
+                let w = WienerSmoother::fit(&uniform, spacing, noise_m)?;
+                Ok(Self {
+                    distance_m: distance_m.to_vec(),
+                    alignment_m: w.smooth(distance_m, alignment_m),
+                    error: RecordErrorModel {
+                        sigma_m: w.error_sigma_m,
+                        correlation_length_m: w.error_correlation_m,
+                    },
+                })
+            }
+        }
+    }
+
+    /// The record as the configuration says to smooth it
+    /// (`record_filter`, `record_smoothing_m`, `record_noise_m`).
+    ///
+    /// # Errors
+    /// As [`AlignmentRecord::filtered`].
+    pub fn for_config(
+        distance_m: &[f64],
+        alignment_m: &[f64],
+        config: &EstimatorConfig,
+    ) -> Result<Self> {
+        Self::filtered(
+            distance_m,
+            alignment_m,
+            config.record_filter,
+            config.record_smoothing_m,
+            config.record_noise_m,
+        )
     }
 
     /// The error the estimator should assume for this record.
