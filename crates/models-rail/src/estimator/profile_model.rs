@@ -1,0 +1,974 @@
+//! The estimator model for profiled (real, worn) wheels: the half vehicle
+//! of [`ConicityModel`](super::ConicityModel) with the linear creep moment
+//! `λ·(y_w − y_irr)` replaced by each wheelset's rolling-radius difference
+//! function `Δr_i(y_w − y_irr)/2`, itself estimated, and with the nuisance
+//! parameters that would otherwise bias it (DESIGN.md §3, "Profiled contact
+//! in the estimator").
+//!
+//! # Parameterisation
+//!
+//! `Δr_i(y)` is piecewise linear on a uniform knot grid ([`KnotGrid`], by
+//! default every 0.5 mm over ±6 mm, continued linearly beyond the end
+//! knots), its values at the knots the parameters (in mm). The knot at
+//! y = 0 is not a parameter: it is fixed at `Δr(0) = 0`, which defines the
+//! estimator's lateral coordinate as the displacement from the wheelset's
+//! rolling centre, where the rolling-radius difference vanishes. The
+//! inertial sensors cannot tell where that centre lies relative to the
+//! track centre (shifting the whole vehicle and `Δr` sideways together
+//! changes no measurement), and EN 15302's `tanγe(ŷ)` and `Np` are defined
+//! about that centre, so they do not depend on it (docs/estimator.md).
+//!
+//! # Equations (DESIGN.md §3 with profiled contact)
+//!
+//! For wheelset i with `y_rel = y_wi − y_irr,i`, creep scale μ (every
+//! Kalker coefficient `f → μ f`), contact-angle ratio `c_γ = Δγ/Δr` and the
+//! nominal axle load W:
+//!
+//! ```text
+//! m_w ÿ_wi = [the linear model's lateral forces with μ f22, μ f23]
+//!            − (W/2 − μ f23/r0) c_γ Δr_i(y_rel)                contact-angle force
+//! I_w ψ̈_wi = −2 μ f11 (b0 Δr_i(y_rel)/(2 r0) + b0² ψ̇_wi/v − b0² κ)
+//!            + s_Kx K_x l_b² (ψ_b − ψ_wi) + C_x l_b² (ψ̇_b − ψ̇_wi)
+//! ```
+//!
+//! The contact-angle force is the truth simulator's
+//! `(−W/2 + f23/r0) Δγ(y_rel)` (gravitational stiffness and the opposing
+//! spin creep, `simulator::dynamics`) with `Δγ ≈ c_γ Δr`: for S1002 on 60E1
+//! the ratio lies between 78 and 88 rad/m on the tread at 1:40 and 1:30
+//! (docs/estimator.md), so one ratio per vehicle is a fair model, and
+//! estimating it also covers wheels whose ratio differs (or a Δr-table truth
+//! without contact angles, ratio 0). Optional relative scale factors of the
+//! primary longitudinal and lateral stiffness and of the yaw damper
+//! ([`Nuisance`]) multiply those terms wherever they appear (wheelset,
+//! bogie and sensor rows alike).
+//!
+//! The accelerometers read the specific force (DESIGN.md §2): the wheelset
+//! accelerometers therefore see the contact-angle force and μ, so the
+//! measurement depends on θ here (`∂h/∂θ ≠ 0`), unlike in the linear model.
+
+use std::cell::Cell;
+
+use faer::{Mat, MatMut};
+use kalman::discretize::{ContinuousJacobian, ContinuousParamJacobian, ContinuousProcess};
+use kalman::{Dims, Measurement, MeasurementJacobian, MeasurementParamJacobian, Result as KResult};
+
+use super::model::{AlignmentModel, N_MEASUREMENTS, alignment_error_index};
+use crate::vehicle::{N_INPUTS, N_STATES, State, VehicleParams, linear};
+use crate::{RailError, Result};
+
+const DYW: [usize; 2] = [State::DYW1 as usize, State::DYW2 as usize];
+const YW: [usize; 2] = [State::YW1 as usize, State::YW2 as usize];
+const DPSIW: [usize; 2] = [State::DPSIW1 as usize, State::DPSIW2 as usize];
+
+/// A uniform knot grid for `Δr(y)` containing y = 0 (mm).
+///
+/// ```
+/// use models_rail::estimator::profile_model::KnotGrid;
+/// let g = KnotGrid::uniform(6.0, 0.5)?;
+/// assert_eq!(g.len(), 25);
+/// assert_eq!(g.zero_index(), 12);
+/// let (k, w) = g.locate_mm(0.7);
+/// assert_eq!(k, 13);
+/// assert!((w - 0.4).abs() < 1e-12);
+/// # Ok::<(), models_rail::RailError>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct KnotGrid {
+    first_mm: f64,
+    step_mm: f64,
+    len: usize,
+    zero: usize,
+}
+
+impl KnotGrid {
+    /// Knots every `step_mm` over `±half_width_mm` (the half width a whole
+    /// number of steps).
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`] unless `0 < step_mm ≤ half_width_mm`,
+    /// `half_width_mm / step_mm` is a whole number and the grid has at most
+    /// 201 knots.
+    pub fn uniform(half_width_mm: f64, step_mm: f64) -> Result<Self> {
+        let ok = step_mm.is_finite() && step_mm > 0.0 && half_width_mm.is_finite();
+        let halves = if ok {
+            half_width_mm / step_mm
+        } else {
+            f64::NAN
+        };
+        if !(halves >= 1.0 && (halves - halves.round()).abs() < 1e-9 && halves <= 100.0) {
+            return Err(RailError::invalid(
+                "estimator.profile.knots",
+                format!(
+                    "need 0 < step ≤ half width, the half width a whole number (≤ 100) of steps; got ±{half_width_mm} mm every {step_mm} mm"
+                ),
+            ));
+        }
+        let halves = halves.round() as usize;
+        Ok(Self {
+            first_mm: -(halves as f64) * step_mm,
+            step_mm,
+            len: 2 * halves + 1,
+            zero: halves,
+        })
+    }
+
+    /// Number of knots.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the grid has no knots (never: at least three).
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Index of the knot at y = 0.
+    pub fn zero_index(&self) -> usize {
+        self.zero
+    }
+
+    /// Knot spacing (mm).
+    pub fn step_mm(&self) -> f64 {
+        self.step_mm
+    }
+
+    /// Position of knot `k` (mm).
+    pub fn y_mm(&self, k: usize) -> f64 {
+        self.first_mm + k as f64 * self.step_mm
+    }
+
+    /// The segment `[k, k+1]` that holds `y_mm` and the weight `w` of knot
+    /// `k+1` (`Δr(y) = (1 − w) c_k + w c_{k+1}`); beyond the end knots the
+    /// end segment, with `w` outside [0, 1] (linear continuation).
+    #[inline]
+    pub fn locate_mm(&self, y_mm: f64) -> (usize, f64) {
+        let t = (y_mm - self.first_mm) / self.step_mm;
+        let k = if t.is_nan() {
+            0
+        } else {
+            (t.floor().max(0.0) as usize).min(self.len - 2)
+        };
+        (k, t - k as f64)
+    }
+}
+
+/// A nuisance parameter of the profile model (a relative scale factor with
+/// nominal value 1, except the contact-angle ratio).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Nuisance {
+    /// μ: every Kalker creep coefficient is `μ f` (friction, contamination,
+    /// wear; DESIGN.md §5: known to about ±30 %).
+    CreepScale,
+    /// `c_γ`, the contact-angle difference per rolling-radius difference,
+    /// rad/mm (S1002/60E1: about 0.083).
+    ContactAngleRatio,
+    /// Scale of the primary longitudinal stiffness K_x.
+    PrimaryLongitudinalStiffness,
+    /// Scale of the primary lateral stiffness K_y.
+    PrimaryLateralStiffness,
+    /// Scale of the yaw damper C_yaw.
+    YawDamper,
+}
+
+impl Nuisance {
+    /// The name used in configurations and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Nuisance::CreepScale => "creep_scale",
+            Nuisance::ContactAngleRatio => "contact_angle_ratio_rad_per_mm",
+            Nuisance::PrimaryLongitudinalStiffness => "primary_longitudinal_stiffness_scale",
+            Nuisance::PrimaryLateralStiffness => "primary_lateral_stiffness_scale",
+            Nuisance::YawDamper => "yaw_damper_scale",
+        }
+    }
+
+    /// The vehicle with this factor's terms doubled (the linear matrices are
+    /// linear in each of these parameters, so the difference to the nominal
+    /// matrices is the factor's part); `None` for the contact-angle ratio,
+    /// which enters only the nonlinear term.
+    fn doubled(self, p: &VehicleParams) -> Option<VehicleParams> {
+        let mut q = *p;
+        match self {
+            Nuisance::CreepScale => {
+                q.f11_n *= 2.0;
+                q.f22_n *= 2.0;
+                q.f23_nm *= 2.0;
+            }
+            Nuisance::ContactAngleRatio => return None,
+            Nuisance::PrimaryLongitudinalStiffness => q.k_x_n_per_m *= 2.0,
+            Nuisance::PrimaryLateralStiffness => q.k_y_n_per_m *= 2.0,
+            Nuisance::YawDamper => q.c_yaw_ns_per_m *= 2.0,
+        }
+        Some(q)
+    }
+}
+
+/// Where each parameter sits in θ: the free knots of wheelset 1, those of
+/// wheelset 2, then the nuisance parameters in the given order.
+///
+/// ```
+/// use models_rail::estimator::profile_model::{KnotGrid, Nuisance, ProfileLayout};
+/// let layout = ProfileLayout::new(KnotGrid::uniform(6.0, 0.5)?, vec![Nuisance::CreepScale])?;
+/// assert_eq!(layout.param_count(), 2 * 24 + 1);
+/// assert_eq!(layout.knot_param(0, 12), None); // the fixed knot at y = 0
+/// assert_eq!(layout.knot_param(1, 13), Some(24 + 12));
+/// assert_eq!(layout.nuisance_param(Nuisance::CreepScale), Some(48));
+/// # Ok::<(), models_rail::RailError>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProfileLayout {
+    grid: KnotGrid,
+    nuisance: Vec<Nuisance>,
+    /// Whether the knot at y = 0 is fixed at Δr = 0 (not a parameter).
+    fixed_centre: bool,
+    /// Gaussian smoothing of the kinks of the piecewise-linear Δr (mm; 0:
+    /// none), [`ProfileLayout::with_smoothing`].
+    smoothing_mm: f64,
+}
+
+impl ProfileLayout {
+    /// A layout.
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`] for a nuisance parameter listed twice.
+    pub fn new(grid: KnotGrid, nuisance: Vec<Nuisance>) -> Result<Self> {
+        for (i, a) in nuisance.iter().enumerate() {
+            if nuisance[..i].contains(a) {
+                return Err(RailError::invalid(
+                    "estimator.profile.nuisance",
+                    format!("`{}` is listed twice", a.name()),
+                ));
+            }
+        }
+        Ok(Self {
+            grid,
+            nuisance,
+            fixed_centre: true,
+            smoothing_mm: 0.0,
+        })
+    }
+
+    /// The same layout with every kink of the piecewise-linear Δr rounded
+    /// by a Gaussian of standard deviation `sigma_mm` (the function convolved
+    /// with `N(0, σ²)`): Δr and its slope are then smooth in y, so that the
+    /// filter's linearisation does not switch between the slopes of
+    /// neighbouring segments at a knot, and a contact jump is a steep but
+    /// smooth rise (a real contact patch, several mm wide, smears it too).
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`] unless `0 ≤ sigma_mm ≤` half the knot
+    /// spacing.
+    pub fn with_smoothing(mut self, sigma_mm: f64) -> Result<Self> {
+        if !(sigma_mm.is_finite() && sigma_mm >= 0.0 && sigma_mm <= 0.5 * self.grid.step_mm()) {
+            return Err(RailError::invalid(
+                "estimator.profile.smoothing_mm",
+                format!(
+                    "must lie in 0…{} mm (half the knot spacing), got {sigma_mm}",
+                    0.5 * self.grid.step_mm()
+                ),
+            ));
+        }
+        self.smoothing_mm = sigma_mm;
+        Ok(self)
+    }
+
+    /// The same layout with the knot at y = 0 a parameter too (Δr(0) ≠ 0,
+    /// as from unequal wheel radii); the lateral position must then be
+    /// anchored otherwise ([`ProfileConicityModel::with_centring_rows`]).
+    pub fn with_free_centre_knot(mut self) -> Self {
+        self.fixed_centre = false;
+        self
+    }
+
+    /// The knot grid.
+    pub fn grid(&self) -> &KnotGrid {
+        &self.grid
+    }
+
+    /// The nuisance parameters, in θ order.
+    pub fn nuisance(&self) -> &[Nuisance] {
+        &self.nuisance
+    }
+
+    /// Free knots per wheelset (all but the one at y = 0 if that is fixed).
+    pub fn free_knots(&self) -> usize {
+        self.grid.len() - usize::from(self.fixed_centre)
+    }
+
+    /// Length of θ.
+    pub fn param_count(&self) -> usize {
+        2 * self.free_knots() + self.nuisance.len()
+    }
+
+    /// The index in θ of knot `k` of wheelset `i` (0 or 1); `None` for the
+    /// fixed knot at y = 0.
+    #[inline]
+    pub fn knot_param(&self, i: usize, k: usize) -> Option<usize> {
+        let z = self.grid.zero_index();
+        let base = i * self.free_knots();
+        if !self.fixed_centre {
+            return Some(base + k);
+        }
+        match k.cmp(&z) {
+            std::cmp::Ordering::Less => Some(base + k),
+            std::cmp::Ordering::Equal => None,
+            std::cmp::Ordering::Greater => Some(base + k - 1),
+        }
+    }
+
+    /// The index in θ of a nuisance parameter, if the layout has it.
+    pub fn nuisance_param(&self, n: Nuisance) -> Option<usize> {
+        self.nuisance
+            .iter()
+            .position(|&m| m == n)
+            .map(|j| 2 * self.free_knots() + j)
+    }
+
+    /// The knot values of wheelset `i` (mm) from θ, the fixed knot included.
+    pub fn knots_mm(&self, theta: &[f64], i: usize) -> Vec<f64> {
+        (0..self.grid.len())
+            .map(|k| self.knot_param(i, k).map_or(0.0, |j| theta[j]))
+            .collect()
+    }
+
+    /// `Δr_i(y)` (mm) at `y_mm`, its slope `dΔr/dy` and the weights of the
+    /// knots it depends on.
+    ///
+    /// The piecewise-linear function is written as its first segment's line
+    /// plus one ramp per interior knot, `Δr(y) = c₀ + s₀ (y − y₀) +
+    /// Σ_j κ_j ramp(y − y_j)` with the kinks `κ_j = (c_{j+1} − 2c_j +
+    /// c_{j−1})/h`; smoothing replaces each ramp by its convolution with
+    /// `N(0, σ²)`, which differs from the ramp only within a few σ of the
+    /// knot, so the value is the plain interpolation plus a bump per nearby
+    /// kink.
+    #[inline]
+    fn delta_r(&self, theta: &[f64], i: usize, y_mm: f64) -> DeltaRAt {
+        let (k, w) = self.grid.locate_mm(y_mm);
+        let h = self.grid.step_mm();
+        let c = |kk: usize| self.knot_param(i, kk).map_or(0.0, |j| theta[j]);
+        let (c0, c1) = (c(k), c(k + 1));
+        let mut at = DeltaRAt {
+            value_mm: (1.0 - w) * c0 + w * c1,
+            slope: (c1 - c0) / h,
+            knots: [(0, 0.0, 0.0); MAX_ACTIVE_KNOTS],
+            count: 0,
+        };
+        at.add(k, 1.0 - w, -1.0 / h);
+        at.add(k + 1, w, 1.0 / h);
+        let sigma = self.smoothing_mm;
+        if sigma > 0.0 {
+            // Interior kinks within 5σ (beyond, the bump is below 1e-7 σ).
+            let reach = 5.0 * sigma;
+            let lo = self.grid.locate_mm(y_mm - reach).0.max(1);
+            let hi = (self.grid.locate_mm(y_mm + reach).0 + 1).min(self.grid.len() - 2);
+            for j in lo..=hi {
+                let x = y_mm - self.grid.y_mm(j);
+                if x.abs() >= reach {
+                    continue;
+                }
+                let (bump, dbump) = smoothed_ramp_excess(x, sigma);
+                let kink = (c(j + 1) - 2.0 * c(j) + c(j - 1)) / h;
+                at.value_mm += kink * bump;
+                at.slope += kink * dbump;
+                for (kk, coef) in [(j - 1, 1.0), (j, -2.0), (j + 1, 1.0)] {
+                    at.add(kk, coef * bump / h, coef * dbump / h);
+                }
+            }
+        }
+        at
+    }
+}
+
+/// The most knots one value of the smoothed Δr depends on.
+const MAX_ACTIVE_KNOTS: usize = 8;
+
+/// `Δr` at one displacement ([`ProfileLayout::delta_r`]).
+#[derive(Debug, Clone, Copy)]
+struct DeltaRAt {
+    value_mm: f64,
+    /// dΔr/dy (mm/mm).
+    slope: f64,
+    /// (knot, ∂Δr/∂c_knot, ∂slope/∂c_knot) for the knots it depends on.
+    knots: [(usize, f64, f64); MAX_ACTIVE_KNOTS],
+    count: usize,
+}
+
+impl DeltaRAt {
+    #[inline]
+    fn add(&mut self, k: usize, weight: f64, dweight: f64) {
+        for e in &mut self.knots[..self.count] {
+            if e.0 == k {
+                e.1 += weight;
+                e.2 += dweight;
+                return;
+            }
+        }
+        self.knots[self.count] = (k, weight, dweight);
+        self.count += 1;
+    }
+
+    #[inline]
+    fn active(&self) -> &[(usize, f64, f64)] {
+        &self.knots[..self.count]
+    }
+}
+
+/// The ramp `max(0, x)` convolved with `N(0, σ²)`, minus the ramp: the
+/// rounding of one kink, `σ φ(x/σ) − |x| Φ(−|x|/σ)`, and its derivative
+/// `Φ(x/σ) − H(x)`.
+#[inline]
+fn smoothed_ramp_excess(x: f64, sigma: f64) -> (f64, f64) {
+    let t = x / sigma;
+    let tail = 0.5 * libm::erfc(t.abs() * std::f64::consts::FRAC_1_SQRT_2);
+    let pdf = (-0.5 * t * t).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    (
+        sigma * pdf - x.abs() * tail,
+        if x >= 0.0 { -tail } else { tail },
+    )
+}
+
+/// A matrix that is affine in the scale factors: `base + Σ s_j part_j`.
+#[derive(Debug, Clone)]
+struct Affine {
+    base: Mat<f64>,
+    /// (θ index, part) per scale factor.
+    parts: Vec<(usize, Mat<f64>)>,
+}
+
+impl Affine {
+    fn at(&self, theta: &[f64], mut out: MatMut<'_, f64>) {
+        out.copy_from(&self.base);
+        for (j, part) in &self.parts {
+            let s = theta[*j];
+            for c in 0..out.ncols() {
+                for r in 0..out.nrows() {
+                    out[(r, c)] += s * part[(r, c)];
+                }
+            }
+        }
+    }
+}
+
+/// The estimator model for profiled wheels (module docs).
+///
+/// # Example
+/// ```
+/// use kalman::discretize::Rk4;
+/// use kalman::{check_model_jacobians, Tolerance};
+/// use models_rail::estimator::AlignmentModel;
+/// use models_rail::estimator::profile_model::{KnotGrid, Nuisance, ProfileConicityModel, ProfileLayout};
+/// use models_rail::vehicle::VehicleParams;
+/// let p = VehicleParams::design_default()?;
+/// let layout = ProfileLayout::new(KnotGrid::uniform(6.0, 0.5)?,
+///                                 vec![Nuisance::CreepScale, Nuisance::ContactAngleRatio])?;
+/// let model = ProfileConicityModel::new(&p, 250.0 / 3.6, AlignmentModel::Input, layout.clone())?;
+/// let mut theta = model.nominal_theta(0.15);
+/// let mut x = [0.0; 16];
+/// x[1] = 2.2e-3; // yw1, inside a knot segment
+/// x[5] = -1.3e-3;
+/// let m = Rk4::new(model);
+/// let report = check_model_jacobians(&m, &x, &theta, &[1e-4, -1e-4], 1e-3, Tolerance::default()).unwrap();
+/// assert!(report.passed(), "{report}");
+/// # Ok::<(), models_rail::RailError>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct ProfileConicityModel {
+    layout: ProfileLayout,
+    /// A (n × n) affine in the scale factors; no conicity term.
+    a: Affine,
+    /// H (4 × n) affine in the scale factors.
+    h: Affine,
+    alignment: AlignmentModel,
+    n: usize,
+    speed_mps: f64,
+    /// `f11 b0 / (r0 I_w)` per mm of Δr (1/(m s²)·m/mm): the creep moment's
+    /// `−2 μ f11 b0 (Δr/2)/r0 / I_w` is `−μ · moment_gain · Δr_mm`.
+    moment_gain: f64,
+    /// `W/2 / m_w` and `f23/(r0 m_w)` per unit, for the contact-angle force
+    /// `−(W/2 − μ f23/r0) c_γ Δr / m_w` with c_γ in rad/mm and Δr in mm.
+    half_load_per_mass: f64,
+    spin_per_mass: f64,
+    creep: Option<usize>,
+    angle: Option<usize>,
+    /// The alignment input of the last prediction (m), for the
+    /// contact-angle force in the measurement ([`Measurement::measure`]).
+    measurement_alignment: Cell<[f64; 2]>,
+    /// The centring prior ([`ProfileConicityModel::with_centring_rows`],
+    /// [`ProfileConicityModel::with_centring_states`]).
+    centring: Centring,
+}
+
+impl ProfileConicityModel {
+    /// The model of vehicle `params` at `speed_mps` with the given
+    /// alignment model and parameter layout.
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`] for invalid parameters, speed or
+    /// alignment-error settings.
+    pub fn new(
+        params: &VehicleParams,
+        speed_mps: f64,
+        alignment: AlignmentModel,
+        layout: ProfileLayout,
+    ) -> Result<Self> {
+        let n = match alignment {
+            AlignmentModel::RecordedWithError { tau_s, sigma_m } => {
+                if !(tau_s.is_finite() && tau_s > 0.0 && sigma_m.is_finite() && sigma_m >= 0.0) {
+                    return Err(RailError::invalid(
+                        "estimator.alignment_error",
+                        format!("needs τ > 0 and σ ≥ 0, got τ = {tau_s} s, σ = {sigma_m} m"),
+                    ));
+                }
+                N_STATES + N_INPUTS
+            }
+            _ => N_STATES,
+        };
+        let tau = match alignment {
+            AlignmentModel::RecordedWithError { tau_s, .. } => Some(tau_s),
+            _ => None,
+        };
+        let a_of = |p: &VehicleParams| -> Result<Mat<f64>> {
+            let a16 = linear::state_matrix(p, speed_mps, [0.0, 0.0])?;
+            let mut a = Mat::zeros(n, n);
+            a.as_mut()
+                .submatrix_mut(0, 0, N_STATES, N_STATES)
+                .copy_from(&a16);
+            Ok(a)
+        };
+        let h_of = |a: &Mat<f64>| -> Mat<f64> {
+            // Sensors (DESIGN.md §2): the accelerometers read the
+            // acceleration rows of A without the centrifugal and gravity
+            // terms; the gyro reads ψ̇_b − vκ (added to the base only).
+            let mut h = Mat::zeros(N_MEASUREMENTS, n);
+            for (row, state) in [(0, State::DYW1), (1, State::DYW2), (3, State::DYB)] {
+                for j in 0..N_STATES {
+                    if j != State::KAPPA.index() && j != State::PHI.index() {
+                        h[(row, j)] = a[(state.index(), j)];
+                    }
+                }
+            }
+            h
+        };
+        let base_a = a_of(params)?;
+        let mut a = Affine {
+            base: base_a.clone(),
+            parts: Vec::new(),
+        };
+        let mut h = Affine {
+            base: h_of(&base_a),
+            parts: Vec::new(),
+        };
+        for &nuisance in layout.nuisance() {
+            let Some(doubled) = nuisance.doubled(params) else {
+                continue;
+            };
+            let j = layout
+                .nuisance_param(nuisance)
+                .expect("the layout lists its own nuisance parameters");
+            let part_a = &a_of(&doubled)? - &base_a;
+            let part_h = h_of(&part_a);
+            // base + s·part with the nominal s = 1: the base loses the part.
+            a.base = &a.base - &part_a;
+            h.base = &h.base - &part_h;
+            a.parts.push((j, part_a));
+            h.parts.push((j, part_h));
+        }
+        if let Some(tau_s) = tau {
+            for i in 0..N_INPUTS {
+                a.base[(alignment_error_index(i), alignment_error_index(i))] = -1.0 / tau_s;
+            }
+        }
+        h.base[(2, State::DPSIB.index())] = 1.0;
+        h.base[(2, State::KAPPA.index())] = -speed_mps;
+        Ok(Self {
+            creep: layout.nuisance_param(Nuisance::CreepScale),
+            angle: layout.nuisance_param(Nuisance::ContactAngleRatio),
+            layout,
+            a,
+            h,
+            alignment,
+            n,
+            speed_mps,
+            moment_gain: params.f11_n * params.b0_m / (params.r0_m * params.i_w_kg_m2) * 1e-3,
+            half_load_per_mass: 0.5 * params.axle_load_n() / params.m_w_kg,
+            spin_per_mass: params.f23_nm / (params.r0_m * params.m_w_kg),
+            measurement_alignment: Cell::new([0.0; 2]),
+            centring: Centring::None,
+        })
+    }
+
+    /// Adds two measurement rows after the four sensors, the wheelsets'
+    /// displacements relative to their rails `y_wi − y_irr,i`, to be given
+    /// as zero with a large variance: a weak prior that the wheelsets run
+    /// about the track centre on average. It anchors the one direction the
+    /// sensors cannot see, the whole vehicle and `Δr` shifted sideways
+    /// together (module docs); without it that direction drifts.
+    pub fn with_centring_rows(mut self) -> Self {
+        self.centring = Centring::Rows;
+        self
+    }
+
+    /// Like [`Self::with_centring_rows`], but the two rows measure the
+    /// wheelsets' displacements relative to their rails low-pass filtered
+    /// with time constant `tau_s` (two more states, `ṁ_i = (y_rel,i − m_i)/τ`,
+    /// after the others): the prior then concerns the running centre only,
+    /// and the kinematic oscillation does not leak into it.
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`] unless `tau_s` is positive and finite.
+    pub fn with_centring_states(mut self, tau_s: f64) -> Result<Self> {
+        if !(tau_s.is_finite() && tau_s > 0.0) {
+            return Err(RailError::invalid(
+                "estimator.profile.centring_time_s",
+                format!("must be positive, got {tau_s}"),
+            ));
+        }
+        let n0 = self.n;
+        let n = n0 + 2;
+        let grow = |m: &Mat<f64>, rows: usize| -> Mat<f64> {
+            let mut g = Mat::zeros(rows, n);
+            g.as_mut().submatrix_mut(0, 0, m.nrows(), n0).copy_from(m);
+            g
+        };
+        let grow_a = |m: &Mat<f64>| -> Mat<f64> {
+            let mut g = Mat::zeros(n, n);
+            g.as_mut().submatrix_mut(0, 0, n0, n0).copy_from(m);
+            g
+        };
+        self.a.base = grow_a(&self.a.base);
+        for (_, part) in &mut self.a.parts {
+            *part = grow_a(part);
+        }
+        self.h.base = grow(&self.h.base, N_MEASUREMENTS);
+        for (_, part) in &mut self.h.parts {
+            *part = grow(part, N_MEASUREMENTS);
+        }
+        for i in 0..2 {
+            let m = n0 + i;
+            self.a.base[(m, YW[i])] = 1.0 / tau_s;
+            self.a.base[(m, m)] = -1.0 / tau_s;
+            if let AlignmentModel::RecordedWithError { .. } = self.alignment {
+                self.a.base[(m, alignment_error_index(i))] = -1.0 / tau_s;
+            }
+        }
+        self.n = n;
+        self.centring = Centring::LowPass { tau_s, first: n0 };
+        Ok(self)
+    }
+
+    /// The parameter layout.
+    pub fn layout(&self) -> &ProfileLayout {
+        &self.layout
+    }
+
+    /// Number of states (16, or 18 with the record-error states).
+    pub fn state_dim(&self) -> usize {
+        self.n
+    }
+
+    /// The alignment model.
+    pub fn alignment(&self) -> AlignmentModel {
+        self.alignment
+    }
+
+    /// The running speed (m/s).
+    pub fn speed_mps(&self) -> f64 {
+        self.speed_mps
+    }
+
+    /// θ for a cone of conicity `lambda` on both wheelsets (`Δr = 2 λ y`),
+    /// the nominal vehicle (scale factors 1) and the S1002/60E1
+    /// contact-angle ratio 0.083 rad/mm.
+    pub fn nominal_theta(&self, lambda: f64) -> Vec<f64> {
+        let mut theta = vec![0.0; self.layout.param_count()];
+        let g = self.layout.grid();
+        for i in 0..2 {
+            for k in 0..g.len() {
+                if let Some(j) = self.layout.knot_param(i, k) {
+                    theta[j] = 2.0 * lambda * g.y_mm(k);
+                }
+            }
+        }
+        for (j, &n) in self.layout.nuisance().iter().enumerate() {
+            theta[2 * self.layout.free_knots() + j] = match n {
+                Nuisance::ContactAngleRatio => DEFAULT_CONTACT_ANGLE_RATIO_RAD_PER_MM,
+                _ => 1.0,
+            };
+        }
+        theta
+    }
+
+    /// The alignment input (m) the measurement uses until the next
+    /// prediction (see [`Measurement::measure`]).
+    pub fn set_measurement_alignment(&self, alignment_m: [f64; 2]) {
+        self.measurement_alignment.set(alignment_m);
+    }
+
+    #[inline]
+    fn alignment_at(&self, x: &[f64], u: &[f64], i: usize) -> f64 {
+        match self.alignment {
+            AlignmentModel::Ignored => 0.0,
+            AlignmentModel::Input => u[i],
+            AlignmentModel::RecordedWithError { .. } => u[i] + x[alignment_error_index(i)],
+        }
+    }
+
+    #[inline]
+    fn creep_scale(&self, theta: &[f64]) -> f64 {
+        self.creep.map_or(1.0, |j| theta[j])
+    }
+
+    #[inline]
+    fn angle_ratio(&self, theta: &[f64]) -> f64 {
+        self.angle
+            .map_or(DEFAULT_CONTACT_ANGLE_RATIO_RAD_PER_MM, |j| theta[j])
+    }
+
+    /// The contact-angle force per wheelset mass and per mm of Δr,
+    /// `(W/2 − μ f23/r0) c_γ / m_w` (m/s² per mm).
+    #[inline]
+    fn angle_gain(&self, theta: &[f64]) -> f64 {
+        (self.half_load_per_mass - self.creep_scale(theta) * self.spin_per_mass)
+            * self.angle_ratio(theta)
+    }
+
+    /// `Δr_i` at wheelset i's displacement relative to its rails.
+    #[inline]
+    fn delta_r_at(&self, x: &[f64], theta: &[f64], u: &[f64], i: usize) -> DeltaRAt {
+        let rel_mm = (x[YW[i]] - self.alignment_at(x, u, i)) * 1e3;
+        self.layout.delta_r(theta, i, rel_mm)
+    }
+
+    /// `∂(nonlinear terms)/∂θ` of wheelset i: writes the knot weights and
+    /// the μ and c_γ derivatives into `col(j)` through `put(row, j, value)`.
+    #[inline]
+    fn nonlinear_param_terms(
+        &self,
+        theta: &[f64],
+        d: &DeltaRAt,
+        i: usize,
+        rows: (usize, usize),
+        mut put: impl FnMut(usize, usize, f64),
+    ) {
+        let mu = self.creep_scale(theta);
+        let ag = self.angle_gain(theta);
+        let (moment_row, force_row) = rows;
+        for &(k, weight, _) in d.active() {
+            if let Some(j) = self.layout.knot_param(i, k) {
+                put(moment_row, j, -mu * self.moment_gain * weight);
+                put(force_row, j, -ag * weight);
+            }
+        }
+        if let Some(j) = self.creep {
+            put(moment_row, j, -self.moment_gain * d.value_mm);
+            put(
+                force_row,
+                j,
+                self.spin_per_mass * self.angle_ratio(theta) * d.value_mm,
+            );
+        }
+        if let Some(j) = self.angle {
+            put(
+                force_row,
+                j,
+                -(self.half_load_per_mass - mu * self.spin_per_mass) * d.value_mm,
+            );
+        }
+    }
+}
+
+/// The centring prior of [`ProfileConicityModel`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Centring {
+    None,
+    /// Rows measuring y_rel,i.
+    Rows,
+    /// Rows measuring the low-pass states at `first`, `first + 1`.
+    LowPass {
+        tau_s: f64,
+        first: usize,
+    },
+}
+
+/// The contact-angle ratio Δγ/Δr of S1002 on 60E1 (rad/mm): 0.078–0.088 on
+/// the tread at 1:40 and 1:30 (docs/estimator.md).
+pub const DEFAULT_CONTACT_ANGLE_RATIO_RAD_PER_MM: f64 = 0.083;
+
+impl ContinuousProcess<f64> for ProfileConicityModel {
+    fn dims(&self) -> Dims {
+        Dims {
+            states: self.n,
+            params: self.layout.param_count(),
+            inputs: N_INPUTS,
+        }
+    }
+
+    fn derivative(&self, x: &[f64], theta: &[f64], u: &[f64], dxdt: &mut [f64]) -> KResult<()> {
+        self.measurement_alignment.set([u[0], u[1]]);
+        let n = self.n;
+        for (r, d) in dxdt.iter_mut().enumerate() {
+            let mut s = 0.0;
+            for c in 0..n {
+                let mut a = self.a.base[(r, c)];
+                for (j, part) in &self.a.parts {
+                    a += theta[*j] * part[(r, c)];
+                }
+                s += a * x[c];
+            }
+            *d = s;
+        }
+        let mu = self.creep_scale(theta);
+        let ag = self.angle_gain(theta);
+        for i in 0..2 {
+            let dr = self.delta_r_at(x, theta, u, i);
+            dxdt[DPSIW[i]] -= mu * self.moment_gain * dr.value_mm;
+            dxdt[DYW[i]] -= ag * dr.value_mm;
+            if let (
+                Centring::LowPass { tau_s, first },
+                AlignmentModel::Input | AlignmentModel::RecordedWithError { .. },
+            ) = (self.centring, self.alignment)
+            {
+                // ṁ = (y_w − u − e − m)/τ: the u part is not in A.
+                dxdt[first + i] -= u[i] / tau_s;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl ContinuousJacobian<f64> for ProfileConicityModel {
+    fn dfc_dx(&self, x: &[f64], theta: &[f64], u: &[f64], mut a: MatMut<'_, f64>) -> KResult<()> {
+        self.a.at(theta, a.as_mut());
+        let mu = self.creep_scale(theta);
+        let ag = self.angle_gain(theta);
+        for i in 0..2 {
+            let dr = self.delta_r_at(x, theta, u, i);
+            // d(Δr_mm)/d(y_w) = slope · 1e3 per m.
+            let s = dr.slope * 1e3;
+            a[(DPSIW[i], YW[i])] -= mu * self.moment_gain * s;
+            a[(DYW[i], YW[i])] -= ag * s;
+            if let AlignmentModel::RecordedWithError { .. } = self.alignment {
+                let e = alignment_error_index(i);
+                a[(DPSIW[i], e)] += mu * self.moment_gain * s;
+                a[(DYW[i], e)] += ag * s;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl ContinuousParamJacobian<f64> for ProfileConicityModel {
+    fn dfc_dtheta(
+        &self,
+        x: &[f64],
+        theta: &[f64],
+        u: &[f64],
+        mut b: MatMut<'_, f64>,
+    ) -> KResult<()> {
+        for (j, part) in &self.a.parts {
+            for r in 0..self.n {
+                b[(r, *j)] = (0..self.n).map(|c| part[(r, c)] * x[c]).sum();
+            }
+        }
+        for i in 0..2 {
+            let dr = self.delta_r_at(x, theta, u, i);
+            self.nonlinear_param_terms(theta, &dr, i, (DPSIW[i], DYW[i]), |r, j, v| {
+                b[(r, j)] += v;
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Measurement<f64> for ProfileConicityModel {
+    fn measurement_dim(&self) -> usize {
+        N_MEASUREMENTS
+            + match self.centring {
+                Centring::None => 0,
+                _ => 2,
+            }
+    }
+
+    /// The sensors. The filters' measurement traits take no input, so the
+    /// contact-angle force in the axle-box accelerometers, which depends on
+    /// the displacement relative to the rails, uses the alignment input of
+    /// the last prediction (the filters predict before they measure; the
+    /// input is held over the step, so it is the alignment at the middle of
+    /// the step the measurement ends: 3.5 cm behind at 250 km/h, a change of
+    /// the force below 0.1 N on ERRI-low track). Set it with
+    /// [`ProfileConicityModel::set_measurement_alignment`] to evaluate the
+    /// sensors without a prediction.
+    fn measure(&self, x: &[f64], theta: &[f64], y: &mut [f64]) -> KResult<()> {
+        for (r, yr) in y[..N_MEASUREMENTS].iter_mut().enumerate() {
+            let mut s = 0.0;
+            for c in 0..self.n {
+                let mut h = self.h.base[(r, c)];
+                for (j, part) in &self.h.parts {
+                    h += theta[*j] * part[(r, c)];
+                }
+                s += h * x[c];
+            }
+            *yr = s;
+        }
+        let ag = self.angle_gain(theta);
+        let u = self.measurement_alignment.get();
+        for i in 0..2 {
+            let dr = self.delta_r_at(x, theta, &u, i);
+            y[i] -= ag * dr.value_mm;
+            match self.centring {
+                Centring::None => {}
+                Centring::Rows => y[N_MEASUREMENTS + i] = x[YW[i]] - self.alignment_at(x, &u, i),
+                Centring::LowPass { first, .. } => y[N_MEASUREMENTS + i] = x[first + i],
+            }
+        }
+        Ok(())
+    }
+}
+
+impl MeasurementJacobian<f64> for ProfileConicityModel {
+    fn dh_dx(&self, x: &[f64], theta: &[f64], mut h: MatMut<'_, f64>) -> KResult<()> {
+        self.h.at(theta, h.as_mut().subrows_mut(0, N_MEASUREMENTS));
+        let ag = self.angle_gain(theta);
+        let u = self.measurement_alignment.get();
+        for i in 0..2 {
+            let dr = self.delta_r_at(x, theta, &u, i);
+            let s = dr.slope * 1e3;
+            h[(i, YW[i])] -= ag * s;
+            if let AlignmentModel::RecordedWithError { .. } = self.alignment {
+                h[(i, alignment_error_index(i))] += ag * s;
+            }
+            match self.centring {
+                Centring::None => {}
+                Centring::Rows => {
+                    h[(N_MEASUREMENTS + i, YW[i])] = 1.0;
+                    if let AlignmentModel::RecordedWithError { .. } = self.alignment {
+                        h[(N_MEASUREMENTS + i, alignment_error_index(i))] = -1.0;
+                    }
+                }
+                Centring::LowPass { first, .. } => h[(N_MEASUREMENTS + i, first + i)] = 1.0,
+            }
+        }
+        Ok(())
+    }
+}
+
+impl MeasurementParamJacobian<f64> for ProfileConicityModel {
+    fn dh_dtheta(&self, x: &[f64], theta: &[f64], mut h: MatMut<'_, f64>) -> KResult<()> {
+        for (j, part) in &self.h.parts {
+            for r in 0..N_MEASUREMENTS {
+                h[(r, *j)] = (0..self.n).map(|c| part[(r, c)] * x[c]).sum();
+            }
+        }
+        let u = self.measurement_alignment.get();
+        for i in 0..2 {
+            let dr = self.delta_r_at(x, theta, &u, i);
+            // Only the force row: the sensors do not see the yaw moment.
+            self.nonlinear_param_terms(theta, &dr, i, (usize::MAX, i), |r, j, v| {
+                if r == i {
+                    h[(r, j)] += v;
+                }
+            });
+        }
+        Ok(())
+    }
+}
