@@ -27,8 +27,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     ..EstimatorConfig::default()
                 };
                 let m = run_estimation(&scenario, &config, None, 1000)?.metrics;
-                for i in 0..2 {
-                    sum[i] += (m.final_estimate[i] / truth - 1.0) * 100.0;
+                for (total, estimate) in sum.iter_mut().zip(m.final_estimate) {
+                    *total += (estimate / truth - 1.0) * 100.0;
                 }
             }
             let n = seeds.count() as f64;

@@ -168,6 +168,26 @@ pub enum Nuisance {
     PrimaryLateralStiffness,
     /// Scale of the yaw damper C_yaw.
     YawDamper,
+    /// Scale of the primary longitudinal damping C_x.
+    PrimaryLongitudinalDamping,
+    /// Scale of the primary lateral damping C_y.
+    PrimaryLateralDamping,
+    /// Scale of the secondary lateral stiffness K_sy.
+    SecondaryLateralStiffness,
+    /// Scale of the secondary lateral damping C_sy.
+    SecondaryLateralDamping,
+    /// Scale of the inverse wheelset mass 1/m_w (a factor s means a mass of
+    /// m_w/s): every term of the wheelset lateral rows and sensors that is
+    /// divided by m_w.
+    WheelsetInverseMass,
+    /// Scale of the inverse wheelset yaw inertia 1/I_w.
+    WheelsetInverseYawInertia,
+    /// Scale of the inverse bogie mass 1/m_b.
+    BogieInverseMass,
+    /// Scale of the inverse bogie yaw inertia 1/I_b.
+    BogieInverseYawInertia,
+    /// Scale of the inverse half-carbody mass 1/m_cb.
+    CarbodyInverseMass,
 }
 
 impl Nuisance {
@@ -179,12 +199,22 @@ impl Nuisance {
             Nuisance::PrimaryLongitudinalStiffness => "primary_longitudinal_stiffness_scale",
             Nuisance::PrimaryLateralStiffness => "primary_lateral_stiffness_scale",
             Nuisance::YawDamper => "yaw_damper_scale",
+            Nuisance::PrimaryLongitudinalDamping => "primary_longitudinal_damping_scale",
+            Nuisance::PrimaryLateralDamping => "primary_lateral_damping_scale",
+            Nuisance::SecondaryLateralStiffness => "secondary_lateral_stiffness_scale",
+            Nuisance::SecondaryLateralDamping => "secondary_lateral_damping_scale",
+            Nuisance::WheelsetInverseMass => "wheelset_inverse_mass_scale",
+            Nuisance::WheelsetInverseYawInertia => "wheelset_inverse_yaw_inertia_scale",
+            Nuisance::BogieInverseMass => "bogie_inverse_mass_scale",
+            Nuisance::BogieInverseYawInertia => "bogie_inverse_yaw_inertia_scale",
+            Nuisance::CarbodyInverseMass => "carbody_inverse_mass_scale",
         }
     }
 
     /// The vehicle with this factor's terms doubled (the linear matrices are
-    /// linear in each of these parameters, so the difference to the nominal
-    /// matrices is the factor's part); `None` for the contact-angle ratio,
+    /// linear in each of these parameters, and in each inverse mass, so the
+    /// difference to the nominal matrices is the factor's part; a mass is
+    /// halved to double its inverse); `None` for the contact-angle ratio,
     /// which enters only the nonlinear term.
     fn doubled(self, p: &VehicleParams) -> Option<VehicleParams> {
         let mut q = *p;
@@ -198,6 +228,15 @@ impl Nuisance {
             Nuisance::PrimaryLongitudinalStiffness => q.k_x_n_per_m *= 2.0,
             Nuisance::PrimaryLateralStiffness => q.k_y_n_per_m *= 2.0,
             Nuisance::YawDamper => q.c_yaw_ns_per_m *= 2.0,
+            Nuisance::PrimaryLongitudinalDamping => q.c_x_ns_per_m *= 2.0,
+            Nuisance::PrimaryLateralDamping => q.c_y_ns_per_m *= 2.0,
+            Nuisance::SecondaryLateralStiffness => q.k_sy_n_per_m *= 2.0,
+            Nuisance::SecondaryLateralDamping => q.c_sy_ns_per_m *= 2.0,
+            Nuisance::WheelsetInverseMass => q.m_w_kg *= 0.5,
+            Nuisance::WheelsetInverseYawInertia => q.i_w_kg_m2 *= 0.5,
+            Nuisance::BogieInverseMass => q.m_b_kg *= 0.5,
+            Nuisance::BogieInverseYawInertia => q.i_b_kg_m2 *= 0.5,
+            Nuisance::CarbodyInverseMass => q.m_cb_kg *= 0.5,
         }
         Some(q)
     }
@@ -357,8 +396,10 @@ impl ProfileLayout {
         at.add(k + 1, w, 1.0 / h);
         let sigma = self.smoothing_mm;
         if sigma > 0.0 {
-            // Interior kinks within 5σ (beyond, the bump is below 1e-7 σ).
-            let reach = 5.0 * sigma;
+            // Interior kinks within 8σ: beyond, the bump and its slope are
+            // below 1e-15 (a shorter reach shows as a step in Δr where a
+            // kink enters it).
+            let reach = 8.0 * sigma;
             let lo = self.grid.locate_mm(y_mm - reach).0.max(1);
             let hi = (self.grid.locate_mm(y_mm + reach).0 + 1).min(self.grid.len() - 2);
             for j in lo..=hi {
@@ -379,8 +420,11 @@ impl ProfileLayout {
     }
 }
 
-/// The most knots one value of the smoothed Δr depends on.
-const MAX_ACTIVE_KNOTS: usize = 8;
+/// The most knots one value of the smoothed Δr depends on: with the
+/// smoothing at most half the knot spacing, the kinks within 8σ of y lie
+/// within 4 spacings, so at most 10 knots enter (2 of the segment, and the
+/// neighbours of 8 kinks).
+const MAX_ACTIVE_KNOTS: usize = 12;
 
 /// `Δr` at one displacement ([`ProfileLayout::delta_r`]).
 #[derive(Debug, Clone, Copy)]
@@ -490,6 +534,10 @@ pub struct ProfileConicityModel {
     spin_per_mass: f64,
     creep: Option<usize>,
     angle: Option<usize>,
+    /// θ indices of the inverse wheelset mass and yaw inertia scales, which
+    /// also scale the nonlinear contact terms.
+    inverse_mass: Option<usize>,
+    inverse_inertia: Option<usize>,
     /// The alignment input of the last prediction (m), for the
     /// contact-angle force in the measurement ([`Measurement::measure`]).
     measurement_alignment: Cell<[f64; 2]>,
@@ -583,6 +631,8 @@ impl ProfileConicityModel {
         Ok(Self {
             creep: layout.nuisance_param(Nuisance::CreepScale),
             angle: layout.nuisance_param(Nuisance::ContactAngleRatio),
+            inverse_mass: layout.nuisance_param(Nuisance::WheelsetInverseMass),
+            inverse_inertia: layout.nuisance_param(Nuisance::WheelsetInverseYawInertia),
             layout,
             a,
             h,
@@ -643,9 +693,9 @@ impl ProfileConicityModel {
         for (_, part) in &mut self.h.parts {
             *part = grow(part, N_MEASUREMENTS);
         }
-        for i in 0..2 {
+        for (i, &yw) in YW.iter().enumerate() {
             let m = n0 + i;
-            self.a.base[(m, YW[i])] = 1.0 / tau_s;
+            self.a.base[(m, yw)] = 1.0 / tau_s;
             self.a.base[(m, m)] = -1.0 / tau_s;
             if let AlignmentModel::RecordedWithError { .. } = self.alignment {
                 self.a.base[(m, alignment_error_index(i))] = -1.0 / tau_s;
@@ -724,12 +774,34 @@ impl ProfileConicityModel {
             .map_or(DEFAULT_CONTACT_ANGLE_RATIO_RAD_PER_MM, |j| theta[j])
     }
 
+    #[inline]
+    fn inverse_mass_scale(&self, theta: &[f64]) -> f64 {
+        self.inverse_mass.map_or(1.0, |j| theta[j])
+    }
+
+    #[inline]
+    fn inverse_inertia_scale(&self, theta: &[f64]) -> f64 {
+        self.inverse_inertia.map_or(1.0, |j| theta[j])
+    }
+
+    /// `(W/2 − μ f23/r0) / m_w` at nominal mass (m/s² per unit Δγ).
+    #[inline]
+    fn angle_force_per_mass(&self, theta: &[f64]) -> f64 {
+        self.half_load_per_mass - self.creep_scale(theta) * self.spin_per_mass
+    }
+
     /// The contact-angle force per wheelset mass and per mm of Δr,
     /// `(W/2 − μ f23/r0) c_γ / m_w` (m/s² per mm).
     #[inline]
     fn angle_gain(&self, theta: &[f64]) -> f64 {
-        (self.half_load_per_mass - self.creep_scale(theta) * self.spin_per_mass)
-            * self.angle_ratio(theta)
+        self.inverse_mass_scale(theta) * self.angle_force_per_mass(theta) * self.angle_ratio(theta)
+    }
+
+    /// The creep moment's coefficient per mm of Δr, `μ f11 b0/(r0 I_w)`
+    /// (1/s² per mm, times 1e-3 m/mm).
+    #[inline]
+    fn moment_coefficient(&self, theta: &[f64]) -> f64 {
+        self.creep_scale(theta) * self.inverse_inertia_scale(theta) * self.moment_gain
     }
 
     /// `Δr_i` at wheelset i's displacement relative to its rails.
@@ -751,27 +823,39 @@ impl ProfileConicityModel {
         mut put: impl FnMut(usize, usize, f64),
     ) {
         let mu = self.creep_scale(theta);
+        let (sm, si) = (
+            self.inverse_mass_scale(theta),
+            self.inverse_inertia_scale(theta),
+        );
+        let mc = self.moment_coefficient(theta);
         let ag = self.angle_gain(theta);
         let (moment_row, force_row) = rows;
         for &(k, weight, _) in d.active() {
             if let Some(j) = self.layout.knot_param(i, k) {
-                put(moment_row, j, -mu * self.moment_gain * weight);
+                put(moment_row, j, -mc * weight);
                 put(force_row, j, -ag * weight);
             }
         }
+        let dr = d.value_mm;
         if let Some(j) = self.creep {
-            put(moment_row, j, -self.moment_gain * d.value_mm);
+            put(moment_row, j, -si * self.moment_gain * dr);
             put(
                 force_row,
                 j,
-                self.spin_per_mass * self.angle_ratio(theta) * d.value_mm,
+                sm * self.spin_per_mass * self.angle_ratio(theta) * dr,
             );
         }
         if let Some(j) = self.angle {
+            put(force_row, j, -sm * self.angle_force_per_mass(theta) * dr);
+        }
+        if let Some(j) = self.inverse_inertia {
+            put(moment_row, j, -mu * self.moment_gain * dr);
+        }
+        if let Some(j) = self.inverse_mass {
             put(
                 force_row,
                 j,
-                -(self.half_load_per_mass - mu * self.spin_per_mass) * d.value_mm,
+                -self.angle_force_per_mass(theta) * self.angle_ratio(theta) * dr,
             );
         }
     }
@@ -817,11 +901,11 @@ impl ContinuousProcess<f64> for ProfileConicityModel {
             }
             *d = s;
         }
-        let mu = self.creep_scale(theta);
+        let mc = self.moment_coefficient(theta);
         let ag = self.angle_gain(theta);
         for i in 0..2 {
             let dr = self.delta_r_at(x, theta, u, i);
-            dxdt[DPSIW[i]] -= mu * self.moment_gain * dr.value_mm;
+            dxdt[DPSIW[i]] -= mc * dr.value_mm;
             dxdt[DYW[i]] -= ag * dr.value_mm;
             if let (
                 Centring::LowPass { tau_s, first },
@@ -839,17 +923,17 @@ impl ContinuousProcess<f64> for ProfileConicityModel {
 impl ContinuousJacobian<f64> for ProfileConicityModel {
     fn dfc_dx(&self, x: &[f64], theta: &[f64], u: &[f64], mut a: MatMut<'_, f64>) -> KResult<()> {
         self.a.at(theta, a.as_mut());
-        let mu = self.creep_scale(theta);
+        let mc = self.moment_coefficient(theta);
         let ag = self.angle_gain(theta);
         for i in 0..2 {
             let dr = self.delta_r_at(x, theta, u, i);
             // d(Δr_mm)/d(y_w) = slope · 1e3 per m.
             let s = dr.slope * 1e3;
-            a[(DPSIW[i], YW[i])] -= mu * self.moment_gain * s;
+            a[(DPSIW[i], YW[i])] -= mc * s;
             a[(DYW[i], YW[i])] -= ag * s;
             if let AlignmentModel::RecordedWithError { .. } = self.alignment {
                 let e = alignment_error_index(i);
-                a[(DPSIW[i], e)] += mu * self.moment_gain * s;
+                a[(DPSIW[i], e)] += mc * s;
                 a[(DYW[i], e)] += ag * s;
             }
         }

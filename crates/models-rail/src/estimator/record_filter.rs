@@ -253,8 +253,3 @@ mod tests {
         }
     }
 }
-
-#[doc(hidden)]
-pub fn debug_psd(record_m: &[f64], spacing_m: f64) -> Vec<(f64, f64)> {
-    welch(record_m, SEGMENT, spacing_m)
-}

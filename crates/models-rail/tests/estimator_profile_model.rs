@@ -1,0 +1,371 @@
+//! The profile estimator model (`estimator::profile_model`): its analytic
+//! Jacobians (∂f/∂x, ∂f/∂θ, ∂h/∂x, ∂h/∂θ of the RK4 map) against central
+//! differences over random states, Δr knots, nuisance parameters, kink
+//! smoothing, alignment models and centring; the model against the linear
+//! [`ConicityModel`] where the two must agree (a cone, no contact-angle
+//! force, nominal vehicle); and the smoothed Δr against a numerical
+//! convolution of the piecewise-linear function with a Gaussian.
+
+use kalman::discretize::{ContinuousProcess, Rk4};
+use kalman::faer::Mat;
+use kalman::numeric::{self, FdScratch};
+use kalman::{
+    Dims, JacobianComparison, Measurement, MeasurementJacobian, MeasurementParamJacobian, Process,
+    ProcessJacobian, ProcessParamJacobian, Tolerance,
+};
+use models_rail::estimator::profile_model::{
+    KnotGrid, Nuisance, ProfileConicityModel, ProfileLayout,
+};
+use models_rail::estimator::{AlignmentModel, ConicityModel};
+use models_rail::vehicle::VehicleParams;
+use proptest::prelude::*;
+
+const ALL_NUISANCE: [Nuisance; 14] = [
+    Nuisance::CreepScale,
+    Nuisance::ContactAngleRatio,
+    Nuisance::PrimaryLongitudinalStiffness,
+    Nuisance::PrimaryLateralStiffness,
+    Nuisance::YawDamper,
+    Nuisance::PrimaryLongitudinalDamping,
+    Nuisance::PrimaryLateralDamping,
+    Nuisance::SecondaryLateralStiffness,
+    Nuisance::SecondaryLateralDamping,
+    Nuisance::WheelsetInverseMass,
+    Nuisance::WheelsetInverseYawInertia,
+    Nuisance::BogieInverseMass,
+    Nuisance::BogieInverseYawInertia,
+    Nuisance::CarbodyInverseMass,
+];
+
+fn alignment(which: usize) -> AlignmentModel {
+    match which {
+        0 => AlignmentModel::Ignored,
+        1 => AlignmentModel::Input,
+        _ => AlignmentModel::RecordedWithError {
+            tau_s: 0.01,
+            sigma_m: 1.3e-4,
+        },
+    }
+}
+
+/// A random state of realistic size (mm, mrad and their rates; κ, φ;
+/// record errors; centring states).
+fn state(n: usize) -> impl Strategy<Value = Vec<f64>> {
+    prop::collection::vec(-1.0..1.0f64, n).prop_map(|v| {
+        v.iter()
+            .enumerate()
+            .map(|(i, r)| match i {
+                1 | 5 => r * 6e-3,          // wheelset displacements: ±6 mm
+                14 => r * 1e-3,             // κ
+                15 => r * 0.1,              // φ
+                i if i >= 16 => r * 5e-4,   // record errors, centring states
+                i if i % 2 == 0 => r * 0.1, // rates
+                _ => r * 1e-2,
+            })
+            .collect()
+    })
+}
+
+fn tol() -> Tolerance {
+    Tolerance {
+        abs: 1e-9,
+        rel: 1e-6,
+    }
+}
+
+/// All four Jacobians of the RK4 map against central differences. The step
+/// is the checker's ε^⅓ relative step, extrapolated twice (Richardson over
+/// h, h/2, h/4: truncation O(h⁶)): where a kink of Δr is rounded over
+/// 0.15 mm, the higher derivatives in y are large enough that a plain
+/// central difference at 6 µm is off by about 1e-6, and a smaller step does
+/// not help, because the RK4 stages carry intermediate values of order 10
+/// whose rounding then dominates.
+/// The model is linear in each parameter separately (the knots, and the
+/// scale factors, which multiply them), so a central difference in θ is
+/// exact but for rounding, and θ takes a large relative step of 1e-3.
+fn check(
+    model: &Rk4<f64, ProfileConicityModel>,
+    x: &[f64],
+    theta: &[f64],
+    u: &[f64],
+    dt: f64,
+) -> Vec<JacobianComparison> {
+    let Dims {
+        states: n,
+        params: p,
+        ..
+    } = model.dims();
+    let m = model.measurement_dim();
+    let default = numeric::default_relative_step::<f64>();
+    let step_x = |j: usize| default * x[j].abs().max(1.0);
+    let mut out = Vec::new();
+    // ∂f/∂x and ∂h/∂x by hand (per-state steps).
+    let (mut fa, mut fn_) = (Mat::<f64>::zeros(n, n), Mat::<f64>::zeros(n, n));
+    let (mut ha, mut hn) = (Mat::<f64>::zeros(m, n), Mat::<f64>::zeros(m, n));
+    model.df_dx(x, theta, u, dt, fa.as_mut()).unwrap();
+    model.dh_dx(x, theta, ha.as_mut()).unwrap();
+    // Central differences of the map and the sensors in x_j at step h.
+    let central = |j: usize, h: f64| -> (Vec<f64>, Vec<f64>) {
+        let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
+        xp[j] += h;
+        xm[j] -= h;
+        let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+        model.predict(&xp, theta, u, dt, &mut fp).unwrap();
+        model.predict(&xm, theta, u, dt, &mut fm).unwrap();
+        let (mut yp, mut ym) = (vec![0.0; m], vec![0.0; m]);
+        model.measure(&xp, theta, &mut yp).unwrap();
+        model.measure(&xm, theta, &mut ym).unwrap();
+        let h2 = (xp[j] - xm[j]) / 2.0;
+        (
+            (0..n).map(|i| (fp[i] - fm[i]) / (2.0 * h2)).collect(),
+            (0..m).map(|i| (yp[i] - ym[i]) / (2.0 * h2)).collect(),
+        )
+    };
+    for j in 0..n {
+        let h = step_x(j);
+        let (f1, y1) = central(j, h);
+        let (f2, y2) = central(j, 0.5 * h);
+        let (f4, y4) = central(j, 0.25 * h);
+        let extrapolate = |d1: f64, d2: f64, d4: f64| {
+            let (r1, r2) = ((4.0 * d2 - d1) / 3.0, (4.0 * d4 - d2) / 3.0);
+            (16.0 * r2 - r1) / 15.0
+        };
+        for i in 0..n {
+            fn_[(i, j)] = extrapolate(f1[i], f2[i], f4[i]);
+        }
+        for i in 0..m {
+            hn[(i, j)] = extrapolate(y1[i], y2[i], y4[i]);
+        }
+    }
+    out.push(JacobianComparison::compare(
+        "df/dx",
+        fa.as_ref(),
+        fn_.as_ref(),
+        tol(),
+    ));
+    out.push(JacobianComparison::compare(
+        "dh/dx",
+        ha.as_ref(),
+        hn.as_ref(),
+        tol(),
+    ));
+    let mut scratch = FdScratch::new(n.max(p), n.max(m));
+    let (mut a, mut f) = (Mat::<f64>::zeros(n, p), Mat::<f64>::zeros(n, p));
+    model.df_dtheta(x, theta, u, dt, a.as_mut()).unwrap();
+    numeric::process_param_jacobian(model, x, theta, u, dt, 1e-3, &mut scratch, f.as_mut())
+        .unwrap();
+    out.push(JacobianComparison::compare(
+        "df/dtheta",
+        a.as_ref(),
+        f.as_ref(),
+        tol(),
+    ));
+    let (mut a, mut f) = (Mat::<f64>::zeros(m, p), Mat::<f64>::zeros(m, p));
+    model.dh_dtheta(x, theta, a.as_mut()).unwrap();
+    numeric::measurement_param_jacobian(model, x, theta, 1e-3, &mut scratch, f.as_mut()).unwrap();
+    out.push(JacobianComparison::compare(
+        "dh/dtheta",
+        a.as_ref(),
+        f.as_ref(),
+        tol(),
+    ));
+    out
+}
+
+fn model(
+    which: usize,
+    smoothing_mm: f64,
+    centring: usize,
+    nuisance: &[Nuisance],
+) -> ProfileConicityModel {
+    let p = VehicleParams::design_default().unwrap();
+    let layout = ProfileLayout::new(KnotGrid::uniform(8.0, 0.5).unwrap(), nuisance.to_vec())
+        .unwrap()
+        .with_free_centre_knot()
+        .with_smoothing(smoothing_mm)
+        .unwrap();
+    let m = ProfileConicityModel::new(&p, 250.0 / 3.6, alignment(which), layout).unwrap();
+    match centring {
+        0 => m,
+        1 => m.with_centring_rows(),
+        _ => m.with_centring_states(1.0).unwrap(),
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// Knots: a cone plus random deviations (jumps of up to 2 mm between
+    /// neighbouring knots); nuisance parameters within ±30 % of nominal.
+    #[test]
+    fn jacobians_match_central_differences(
+        x in state(20),
+        lambda in 0.05..0.4f64,
+        dev in prop::collection::vec(-1.0..1.0f64, 66),
+        scales in prop::collection::vec(0.7..1.3f64, 14),
+        angle in 0.0..0.15f64,
+        u in prop::collection::vec(-5e-3..5e-3f64, 2),
+        which in 0usize..3,
+        smoothing in prop::sample::select(vec![0.0, 0.15, 0.25]),
+        centring in 0usize..3,
+    ) {
+        let m = model(which, smoothing, centring, &ALL_NUISANCE);
+        let n = m.state_dim();
+        let mut theta = m.nominal_theta(lambda);
+        for (t, d) in theta.iter_mut().zip(&dev) {
+            *t += d;
+        }
+        let layout = m.layout().clone();
+        for (k, nu) in ALL_NUISANCE.iter().enumerate() {
+            let j = layout.nuisance_param(*nu).unwrap();
+            theta[j] = if *nu == Nuisance::ContactAngleRatio { angle } else { scales[k] };
+        }
+        // Without smoothing Δr has kinks at the knots, where the map is not
+        // differentiable: keep each wheelset's displacement relative to its
+        // rails, and where the RK4 stages take it in one step, away from the
+        // knots (a step of 0.1 ms, in which |ẏ| ≤ 0.1 m/s moves it by at
+        // most 10 µm, and large accelerations by a few µm more).
+        let dt = if smoothing == 0.0 { 1e-4 } else { 1e-3 };
+        if smoothing == 0.0 {
+            for (i, (yw, e)) in [(1, 16), (5, 17)].into_iter().enumerate() {
+                let rel_mm = 1e3 * (x[yw] - match which {
+                    0 => 0.0,
+                    1 => u[i],
+                    _ => u[i] + x[e],
+                });
+                let to_knot = (rel_mm / 0.5 - (rel_mm / 0.5).round()).abs() * 0.5;
+                prop_assume!(to_knot > 0.03);
+            }
+        }
+        // The measurement uses the alignment of the last prediction.
+        m.set_measurement_alignment([u[0], u[1]]);
+        for c in check(&Rk4::new(m), &x[..n], &theta, &u, dt) {
+            prop_assert!(c.passed(), "alignment {which}, smoothing {smoothing}, centring {centring}: {c:?}");
+        }
+    }
+}
+
+/// A cone Δr = 2λy with no contact-angle force is the linear model: the
+/// same derivative and the same sensors, for every alignment model.
+#[test]
+fn a_cone_without_contact_angle_force_is_the_linear_model() {
+    let p = VehicleParams::design_default().unwrap();
+    for which in 0..3 {
+        let linear = ConicityModel::new(&p, 250.0 / 3.6, alignment(which)).unwrap();
+        let profile = model(
+            which,
+            0.0,
+            0,
+            &[Nuisance::CreepScale, Nuisance::ContactAngleRatio],
+        );
+        let n = linear.state_dim();
+        let (l1, l2) = (0.178, 0.23);
+        let mut theta = profile.nominal_theta(l1);
+        let layout = profile.layout().clone();
+        let g = layout.grid();
+        for k in 0..g.len() {
+            theta[layout.knot_param(1, k).unwrap()] = 2.0 * l2 * g.y_mm(k);
+        }
+        theta[layout.nuisance_param(Nuisance::ContactAngleRatio).unwrap()] = 0.0;
+        let mut x = vec![0.0; n];
+        for (i, v) in x.iter_mut().enumerate() {
+            *v = 1e-3 * ((i as f64) * 0.7).sin();
+        }
+        x[1] = 2.3e-3;
+        x[5] = -3.1e-3;
+        let u = [4e-4, -2e-4];
+        let (mut d1, mut d2) = (vec![0.0; n], vec![0.0; n]);
+        linear.derivative(&x, &[l1, l2], &u, &mut d1).unwrap();
+        profile.derivative(&x, &theta, &u, &mut d2).unwrap();
+        for i in 0..n {
+            assert!(
+                (d1[i] - d2[i]).abs() <= 1e-9 * d1[i].abs().max(1e-3),
+                "alignment {which}, state {i}: {} vs {}",
+                d1[i],
+                d2[i]
+            );
+        }
+        let (mut y1, mut y2) = ([0.0; 4], [0.0; 4]);
+        linear.measure(&x, &[l1, l2], &mut y1).unwrap();
+        profile.set_measurement_alignment(u);
+        profile.measure(&x, &theta, &mut y2).unwrap();
+        for r in 0..4 {
+            assert!(
+                (y1[r] - y2[r]).abs() <= 1e-9 * y1[r].abs().max(1e-3),
+                "sensor {r}"
+            );
+        }
+    }
+}
+
+/// The smoothed Δr is the piecewise-linear one convolved with N(0, σ²):
+/// compared with a midpoint-rule convolution over ±8σ, and its slope with a
+/// central difference of it.
+#[test]
+fn smoothing_is_the_gaussian_convolution() {
+    let sigma = 0.15;
+    let m = model(1, sigma, 0, &[]);
+    let plain = model(1, 0.0, 0, &[]);
+    // A function with a jump and kinks: S1002-like.
+    let mut theta = m.nominal_theta(0.2);
+    let layout = m.layout().clone();
+    let g = layout.grid();
+    for i in 0..2 {
+        for k in 0..g.len() {
+            let y = g.y_mm(k);
+            let v = 0.15 * y
+                + if y > 0.2 {
+                    0.45
+                } else if y < -0.2 {
+                    -0.45
+                } else {
+                    0.0
+                }
+                + if y.abs() > 5.0 {
+                    3.0 * (y.abs() - 5.0) * y.signum()
+                } else {
+                    0.0
+                };
+            theta[layout.knot_param(i, k).unwrap()] = v;
+        }
+    }
+    // Δr through the model: the yaw-rate derivative's creep-moment term,
+    // with every other state zero, is −gain·Δr(y_w).
+    let delta_r = |model: &ProfileConicityModel, y_mm: f64| -> f64 {
+        let mut x = vec![0.0; model.state_dim()];
+        x[1] = y_mm * 1e-3;
+        let mut d = vec![0.0; x.len()];
+        model.derivative(&x, &theta, &[0.0, 0.0], &mut d).unwrap();
+        // A at these states contributes only through y_w (K_y etc.): take
+        // the same with a cone of zero Δr to remove it.
+        let mut zero = theta.clone();
+        for i in 0..2 {
+            for k in 0..g.len() {
+                zero[layout.knot_param(i, k).unwrap()] = 0.0;
+            }
+        }
+        let mut d0 = vec![0.0; x.len()];
+        model.derivative(&x, &zero, &[0.0, 0.0], &mut d0).unwrap();
+        d[2] - d0[2]
+    };
+    let scale = delta_r(&plain, 1.0) / (0.15 + 0.45); // −gain per mm, from a point on a straight piece
+    for y in [
+        -6.3, -5.1, -2.0, -0.3, -0.2, -0.1, 0.0, 0.05, 0.2, 0.27, 1.0, 4.9, 5.05, 6.2,
+    ] {
+        let got = delta_r(&m, y) / scale;
+        let steps = 4000;
+        let h = 16.0 * sigma / steps as f64;
+        let want: f64 = (0..steps)
+            .map(|s| {
+                let e = -8.0 * sigma + (s as f64 + 0.5) * h;
+                let w = (-0.5 * (e / sigma).powi(2)).exp()
+                    / (sigma * (2.0 * std::f64::consts::PI).sqrt());
+                w * delta_r(&plain, y + e) / scale * h
+            })
+            .sum();
+        assert!(
+            (got - want).abs() < 1e-6,
+            "y = {y} mm: smoothed {got}, convolution {want}"
+        );
+    }
+}
