@@ -30,6 +30,12 @@ pub struct StepReport<T> {
     pub nis_window: Option<WindowStatus>,
     /// Whether the covariance repair policy changed a covariance this step.
     pub covariance_repaired: bool,
+    /// Whether the innovation gate bounded this step's update (its NIS
+    /// exceeded the gate, so R was inflated and the parameters held; only
+    /// [`SmallStaticJointEkf::with_innovation_gate`](crate::small::SmallStaticJointEkf::with_innovation_gate)
+    /// sets it). Absent in reports serialised before the field existed.
+    #[serde(default)]
+    pub gated: bool,
 }
 
 /// Where a windowed average lies relative to its χ² bounds.

@@ -647,5 +647,6 @@ pub(crate) fn report_with_repair<T: Scalar>(
         log_likelihood: stats.log_likelihood(),
         nis_window,
         covariance_repaired,
+        gated: false,
     }
 }

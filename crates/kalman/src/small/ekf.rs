@@ -415,6 +415,7 @@ impl<T: Scalar> OrDefaultReport<T> for Option<StepReport<T>> {
             log_likelihood: T::zero(),
             nis_window: None,
             covariance_repaired: false,
+            gated: false,
         })
     }
 }
