@@ -17,7 +17,7 @@
 use super::kernels::Cols;
 #[cfg(target_arch = "x86_64")]
 use super::symmetrize::as_f64;
-use super::symmetrize::{mirror_pairs, scalar_pairs};
+use super::symmetrize::{mirror_lower_pairs, mirror_pairs, scalar_pairs};
 use crate::Scalar;
 
 /// The instruction-set level a fixed-size filter runs its step with.
@@ -96,6 +96,10 @@ pub(crate) trait Madd {
     fn mirror_upper<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
         mirror_pairs(a, 0);
     }
+    /// The lower triangle of `A` copied onto the upper one.
+    fn mirror_lower<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+        mirror_lower_pairs(a, 0);
+    }
 }
 
 /// Separate multiply and add (baseline: no FMA instruction, SSE2).
@@ -140,6 +144,16 @@ impl Madd for Fused256 {
         }
         mirror_pairs(a, 0);
     }
+    #[inline(always)]
+    fn mirror_lower<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(a) = as_f64(a) {
+            // SAFETY: as for `symmetrize`.
+            unsafe { super::symmetrize::x86_mirror4::mirror_lower_avx2(a) };
+            return;
+        }
+        mirror_lower_pairs(a, 0);
+    }
 }
 
 impl Madd for Fused512 {
@@ -168,5 +182,15 @@ impl Madd for Fused512 {
             return;
         }
         mirror_pairs(a, 0);
+    }
+    #[inline(always)]
+    fn mirror_lower<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(a) = as_f64(a) {
+            // SAFETY: as for `symmetrize`.
+            unsafe { super::symmetrize::x86::mirror_lower_avx512(a) };
+            return;
+        }
+        mirror_lower_pairs(a, 0);
     }
 }

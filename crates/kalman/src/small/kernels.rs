@@ -195,7 +195,7 @@ fn rows_chunk<T: Scalar, const N: usize, const CH: usize>(c: &[T; N], r0: usize)
 /// `r0 = 0`; one vector of rows for [`axpy_upper`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn chunk_block<K: Madd, T: Scalar, const N: usize, const CH: usize, const BL: usize>(
+pub(crate) fn chunk_block<K: Madd, T: Scalar, const N: usize, const CH: usize, const BL: usize>(
     out: &mut [[T; N]],
     r0: usize,
     j0: usize,

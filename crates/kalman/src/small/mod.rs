@@ -36,6 +36,7 @@ mod dual;
 mod ekf;
 mod joint;
 mod kernels;
+mod static_joint;
 mod symmetrize;
 mod update;
 
@@ -43,3 +44,4 @@ pub use dispatch::SimdLevel;
 pub use dual::SmallDualEkf;
 pub use ekf::SmallEkf;
 pub use joint::SmallJointEkf;
+pub use static_joint::SmallStaticJointEkf;

@@ -43,6 +43,17 @@ pub(crate) fn mirror_pairs<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>, fro
     }
 }
 
+/// Copies the lower triangle onto the upper one (`a[i][j] = a[j][i]` for
+/// i > j) for the columns `i ≥ from`: [`mirror_pairs`] the other way.
+#[inline(always)]
+pub(crate) fn mirror_lower_pairs<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>, from: usize) {
+    for i in from..N {
+        for j in 0..i {
+            a[i][j] = a[j][i];
+        }
+    }
+}
+
 /// The array as `f64`, when `T` is `f64` (for the x86 kernels).
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
@@ -205,6 +216,33 @@ pub(crate) mod x86 {
         mirror_pairs(a, 8 * nb);
     }
 
+    /// The lower triangle copied onto the upper one, in 8 × 8 blocks.
+    ///
+    /// # Safety
+    /// As [`transpose8`]: only in code compiled with AVX-512 F.
+    #[inline(always)]
+    pub(crate) unsafe fn mirror_lower_avx512<const N: usize>(a: &mut Cols<f64, N, N>) {
+        let nb = N / 8;
+        for bj in 0..nb {
+            // SAFETY: the caller's code has AVX-512 F (function docs).
+            unsafe {
+                // Diagonal block: column c takes rows above c from the
+                // transpose.
+                let b = load8(a, bj, bj);
+                let bt = transpose8(b);
+                let mut s = b;
+                for c in 0..8 {
+                    s[c] = _mm512_mask_blend_pd(((1u16 << c) - 1) as u8, b[c], bt[c]);
+                }
+                store8(a, bj, bj, s);
+                for bi in (bj + 1)..nb {
+                    store8(a, bj, bi, transpose8(load8(a, bi, bj)));
+                }
+            }
+        }
+        super::mirror_lower_pairs(a, 8 * nb);
+    }
+
     /// Transposes the 4 × 4 block whose columns are `r`.
     #[inline]
     #[target_feature(enable = "avx2")]
@@ -364,6 +402,44 @@ pub(crate) mod tests {
         }
     }
 
+    fn check_mirror_lower<const N: usize>() {
+        let a = matrix::<N>(9);
+        let want: Cols<f64, N, N> = Cols(std::array::from_fn(|j| {
+            std::array::from_fn(|i| if i < j { a[i][j] } else { a[j][i] })
+        }));
+        let mut s = a;
+        mirror_lower_pairs(&mut s, 0);
+        assert_eq!(s, want, "scalar lower mirror, n = {N}");
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let mut v = a;
+                // SAFETY: AVX2 detected.
+                unsafe { x86_mirror4::mirror_lower_avx2(&mut v) };
+                assert_eq!(v, want, "AVX2 lower mirror, n = {N}");
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                let mut v = a;
+                // SAFETY: AVX-512 F detected.
+                unsafe { x86::mirror_lower_avx512(&mut v) };
+                assert_eq!(v, want, "AVX-512 lower mirror, n = {N}");
+            }
+        }
+    }
+
+    #[test]
+    fn every_level_mirrors_the_lower_triangle() {
+        check_mirror_lower::<1>();
+        check_mirror_lower::<3>();
+        check_mirror_lower::<4>();
+        check_mirror_lower::<7>();
+        check_mirror_lower::<8>();
+        check_mirror_lower::<12>();
+        check_mirror_lower::<18>();
+        check_mirror_lower::<27>();
+        check_mirror_lower::<90>();
+    }
+
     #[test]
     fn every_level_mirrors_the_upper_triangle() {
         check_mirror::<1>();
@@ -427,5 +503,28 @@ pub(crate) mod x86_mirror4 {
             }
         }
         mirror_pairs(a, 4 * nb);
+    }
+
+    /// The lower triangle copied onto the upper one, in 4 × 4 blocks.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub(crate) fn mirror_lower_avx2<const N: usize>(a: &mut Cols<f64, N, N>) {
+        let nb = N / 4;
+        for bj in 0..nb {
+            let b = load4(a, bj, bj);
+            let bt = transpose4(b);
+            // Column c takes rows above c from the transpose.
+            let s = [
+                b[0],
+                _mm256_blend_pd::<0b0001>(b[1], bt[1]),
+                _mm256_blend_pd::<0b0011>(b[2], bt[2]),
+                _mm256_blend_pd::<0b0111>(b[3], bt[3]),
+            ];
+            store4(a, bj, bj, s);
+            for bi in (bj + 1)..nb {
+                store4(a, bj, bi, transpose4(load4(a, bi, bj)));
+            }
+        }
+        super::mirror_lower_pairs(a, 4 * nb);
     }
 }
