@@ -26,6 +26,15 @@
 //! path is faster (`docs/performance.md` has the measurements). The arrays
 //! live inside the filter, so a filter for n states holds about
 //! 10 n² scalars: box it (or use the general path) for large n.
+//!
+//! [`SmallStaticJointEkf`] has no general counterpart of its own: it is
+//! the joint EKF for a small state and many **static** parameters (tens),
+//! of which only a few enter any one step (a function tabulated on knots).
+//! It exploits the structure `F = [[F_x, F_θ], [0, I]]` and the column
+//! sparsity of `∂f/∂θ` and `∂h/∂θ`, found by scanning the Jacobians, and
+//! agrees with [`JointEkf`](crate::JointEkf) to rounding; it adds frozen
+//! parameters, an innovation gate and a state-covariance reset
+//! (`docs/filters.md`).
 
 // Numerical kernels index several arrays with the same loop variables.
 #![allow(clippy::needless_range_loop)]

@@ -211,10 +211,11 @@ enum Op {
 /// `Q_θ`. Bounds on the parameters, the covariance form and the NIS window
 /// are honoured as in the general filter.
 ///
-/// **Size.** The filter holds its matrices: about `2 Z² + 3 N Z + 4 Z MM`
-/// scalars (at N = 20, P = 70, MM = 6: 21 700 `f64`, 170 KiB). Box it where
-/// it is built (`Box::new(SmallStaticJointEkf::new(..)?)`), and mind the
-/// stack for larger P.
+/// **Size.** The filter holds its matrices: about
+/// `Z (Z + P + 2 N + 5 MM) + 2 N²` scalars (at N = 20, P = 70, MM = 6:
+/// 180 480 bytes with `f64`). Box it where it is built
+/// (`Box::new(SmallStaticJointEkf::new(..)?)`), and mind the stack for
+/// larger P: the value passes through it once.
 ///
 /// ```
 /// use kalman::small::SmallStaticJointEkf;
