@@ -118,22 +118,40 @@ pub(crate) fn validate_covariance<T: Scalar>(
     n: usize,
     require_pd: bool,
 ) -> crate::Result<()> {
+    validate_covariance_with(field, a.as_ref(), n, require_pd, |_| {
+        let mut l = a.clone();
+        CholeskyScratch::new::<T>(n).factor(l.as_mut()).err()
+    })
+}
+
+/// [`validate_covariance`] with the positive-definiteness test supplied:
+/// `failing_pivot` gets the validated `n × n` finite symmetric matrix and
+/// returns the index of the first pivot of its Cholesky factorisation that
+/// is not positive (and finite), if any. The rules, tolerances and errors
+/// are those of [`validate_covariance`]; nothing here allocates unless it
+/// returns an error, so with an allocation-free `failing_pivot` (the
+/// fixed-size filters' stack-array factor) the check can run every step.
+pub(crate) fn validate_covariance_with<T: Scalar>(
+    field: &'static str,
+    a: MatRef<'_, T>,
+    n: usize,
+    require_pd: bool,
+    failing_pivot: impl FnOnce(MatRef<'_, T>) -> Option<usize>,
+) -> crate::Result<()> {
     crate::error::check_dim(field, n, a.nrows())?;
     crate::error::check_dim(field, n, a.ncols())?;
     let invalid = |message: &str| crate::KalmanError::InvalidConfig {
         field,
         message: message.to_owned(),
     };
-    if !all_finite(a.as_ref()) {
+    if !all_finite(a) {
         return Err(invalid("has a non-finite entry"));
     }
-    if !is_symmetric(a.as_ref()) {
+    if !is_symmetric(a) {
         return Err(invalid("is not symmetric"));
     }
     if require_pd {
-        let mut l = a.clone();
-        let mut scratch = CholeskyScratch::new::<T>(n);
-        if let Err(pivot) = scratch.factor(l.as_mut()) {
+        if let Some(pivot) = failing_pivot(a) {
             return Err(invalid(&format!(
                 "is not positive definite (pivot {pivot})"
             )));

@@ -1,7 +1,7 @@
 //! Pieces shared by the fixed-size filters: configuration conversion,
 //! noise adaptation and checkpoint data on arrays.
 
-use faer::Mat;
+use faer::MatRef;
 
 use super::dispatch::SimdLevel;
 use super::kernels::{Cols, view};
@@ -14,15 +14,21 @@ pub(crate) fn check_size(what: &'static str, compiled: usize, model: usize) -> R
     check_dim(what, compiled, model)
 }
 
-/// Validates a covariance-like configuration matrix as the general path
-/// does and copies it into an array.
+/// Validates a covariance-like matrix as the general path does
+/// ([`validate_covariance`](crate::linalg::validate_covariance): the same
+/// rules, tolerances and errors) and copies it into an array. Allocation
+/// free unless it fails: positive definiteness is tested by
+/// [`ldl_failing_pivot`](super::kernels::ldl_failing_pivot) on stack
+/// arrays, so a filter can take a new R every step.
 pub(crate) fn covariance<T: Scalar, const N: usize>(
     field: &'static str,
-    a: &Mat<T>,
+    a: MatRef<'_, T>,
     require_pd: bool,
 ) -> Result<Cols<T, N, N>> {
-    crate::linalg::validate_covariance(field, a, N, require_pd)?;
-    Ok(super::kernels::from_view(a.as_ref()))
+    crate::linalg::validate_covariance_with(field, a, N, require_pd, |a| {
+        super::kernels::ldl_failing_pivot::<T, N>(&super::kernels::from_view(a))
+    })?;
+    Ok(super::kernels::from_view(a))
 }
 
 /// Copies a vector of length `N`, checking length and finiteness.

@@ -308,13 +308,13 @@ where
         )?;
         let x = common::vector::<T, N>("x0", &config.x0)?;
         let mut theta = common::vector::<T, P>("theta0", &config.theta0)?;
-        let p_x = common::covariance::<T, N>("p_x0", &config.p_x0, false)?;
-        let q_x = common::covariance::<T, N>("q_x", &config.q_x, false)?;
-        let r_x = common::covariance::<T, MM>("r_x", &config.r_x, true)?;
-        let p_theta = common::covariance::<T, P>("p_theta0", &config.p_theta0, false)?;
-        let q_theta = common::covariance::<T, P>("q_theta", &config.q_theta, false)?;
+        let p_x = common::covariance::<T, N>("p_x0", config.p_x0.as_ref(), false)?;
+        let q_x = common::covariance::<T, N>("q_x", config.q_x.as_ref(), false)?;
+        let r_x = common::covariance::<T, MM>("r_x", config.r_x.as_ref(), true)?;
+        let p_theta = common::covariance::<T, P>("p_theta0", config.p_theta0.as_ref(), false)?;
+        let q_theta = common::covariance::<T, P>("q_theta", config.q_theta.as_ref(), false)?;
         let r_theta = match &config.r_theta {
-            Some(r) => common::covariance::<T, MM>("r_theta", r, true)?,
+            Some(r) => common::covariance::<T, MM>("r_theta", r.as_ref(), true)?,
             None => r_x,
         };
         config.noise_adaptation.validate()?;

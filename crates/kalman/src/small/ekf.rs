@@ -158,9 +158,9 @@ where
         check_dim("theta", dims.params, config.theta.len())?;
         check_finite("theta", &config.theta)?;
         let x0 = common::vector::<T, N>("x0", &config.x0)?;
-        let p = common::covariance::<T, N>("p0", &config.p0, false)?;
-        let q = common::covariance::<T, N>("q", &config.q, false)?;
-        let r = common::covariance::<T, MM>("r", &config.r, true)?;
+        let p = common::covariance::<T, N>("p0", config.p0.as_ref(), false)?;
+        let q = common::covariance::<T, N>("q", config.q.as_ref(), false)?;
+        let r = common::covariance::<T, MM>("r", config.r.as_ref(), true)?;
         config.noise_adaptation.validate()?;
         config.covariance_repair.validate()?;
         if let Some(b) = &config.bounds {

@@ -74,6 +74,38 @@ pub(crate) fn from_view<T: Scalar, const R: usize, const C: usize>(
     a
 }
 
+/// The first pivot of `a = L D Lᵀ` (unit lower `L`, from the lower
+/// triangle of `a`) that is not positive and finite, if any: the
+/// positive-definiteness test of the general path's Cholesky factor
+/// (`linalg::CholeskyScratch::factor`; faer computes its LLᵀ as an LDLᵀ
+/// with the same pivot test) and of the filters' `S = L D Lᵀ`, on stack
+/// arrays, so it allocates nothing.
+#[inline]
+pub(crate) fn ldl_failing_pivot<T: Scalar, const N: usize>(a: &Cols<T, N, N>) -> Option<usize> {
+    let mut l = zeros::<T, N, N>();
+    let mut ld = zeros::<T, N, N>();
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    for j in 0..N {
+        let mut dj = a[j][j];
+        for k in 0..j {
+            dj -= l[k][j] * ld[k][j];
+        }
+        if !(dj > T::zero()) || !dj.is_finite() {
+            return Some(j);
+        }
+        let inv = T::one() / dj;
+        for i in (j + 1)..N {
+            let mut v = a[j][i];
+            for k in 0..j {
+                v -= l[k][i] * ld[k][j];
+            }
+            ld[j][i] = v;
+            l[j][i] = v * inv;
+        }
+    }
+    None
+}
+
 /// Sets every entry to zero.
 #[inline(always)]
 pub(crate) fn fill_zero<T: Scalar, const R: usize, const C: usize>(a: &mut Cols<T, R, C>) {
@@ -420,6 +452,34 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The stack LDLᵀ test fails at the same pivot as the general path's
+    /// faer Cholesky, and passes where it passes.
+    #[test]
+    fn the_ldl_pivot_test_is_the_general_paths_cholesky_test() {
+        let cases: [[[f64; 3]; 3]; 7] = [
+            [[4.0, 1.0, 0.5], [1.0, 3.0, 0.2], [0.5, 0.2, 2.0]],
+            [[1.0, 0.0, 0.0], [0.0, 1e-300, 0.0], [0.0, 0.0, 1.0]],
+            [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            [[1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
+            // Indefinite with a positive diagonal: fails at pivot 1.
+            [[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            // Singular (rank 2): fails at pivot 2.
+            [[1.0, 1.0, 2.0], [1.0, 2.0, 3.0], [2.0, 3.0, 5.0]],
+            [[2.0, -1.0, 0.0], [-1.0, 2.0, -1.0], [0.0, -1.0, 2.0]],
+        ];
+        let mut scratch = crate::linalg::CholeskyScratch::new::<f64>(3);
+        let mut failures = 0;
+        for c in &cases {
+            let a = Cols(*c);
+            let mut l = faer::Mat::from_fn(3, 3, |i, j| c[j][i]);
+            let want = scratch.factor(l.as_mut()).err();
+            assert_eq!(ldl_failing_pivot::<f64, 3>(&a), want, "{c:?}");
+            failures += usize::from(want.is_some());
+        }
+        assert_eq!(failures, 4);
+        assert_eq!(ldl_failing_pivot::<f64, 0>(&zeros()), None);
     }
 
     #[test]

@@ -350,7 +350,7 @@ where
             model.measurement_dim(),
         )?;
         config.check_blocks(N, P)?;
-        let r = common::covariance::<T, MM>("r", &config.r, true)?;
+        let r = common::covariance::<T, MM>("r", config.r.as_ref(), true)?;
         for j in 0..P {
             for i in 0..P {
                 let v = config.q_theta[(i, j)];
