@@ -203,7 +203,10 @@ enum Op {
 ///   held (the report says [`gated`](StepReport::gated));
 /// - [`reset_state_covariance`](Self::reset_state_covariance): a new
 ///   `P_xx` with the state–parameter cross-covariance cleared, keeping θ
-///   and `P_θθ` (a track-loss recovery).
+///   and `P_θθ` (a track-loss recovery);
+/// - [`set_measurement_noise`](Self::set_measurement_noise): a new R
+///   between steps, validated as the constructor's and allocation-free (an
+///   R inflated while released parameters settle).
 ///
 /// Not supported (a typed error at construction): noise adaptation
 /// (adapting the augmented Q would make `Q_θ` dense), covariance repair (an
@@ -1326,6 +1329,112 @@ impl<T: Scalar, M, const N: usize, const P: usize, const Z: usize, const MM: usi
                 self.p[i][j] = T::zero();
             }
         }
+        Ok(())
+    }
+
+    /// Replaces the measurement noise R for the following steps; the
+    /// estimate, the covariance, the gate, the frozen set, the NIS window
+    /// and the step count are kept. For an R that changes between steps
+    /// (inflated while freshly released parameters settle, or from a
+    /// sensor's own quality figure) without rebuilding the filter.
+    ///
+    /// `r` is validated as the constructor validates `config.r` (the same
+    /// code: the same rules, tolerances and errors, naming the field
+    /// `"r"`): MM × MM (`DimensionMismatch`), finite, symmetric to 1e-9
+    /// relative, positive definite (`InvalidConfig`). On error nothing
+    /// changes. As with the constructor's R, the update reads the upper
+    /// triangle. It allocates nothing (positive definiteness is tested by
+    /// an LDLᵀ factorisation on stack arrays), so it can be called every
+    /// step. The gate compares the NIS of the new R.
+    ///
+    /// To scale R, keep the configured R and set a scaled copy each step
+    /// (scaling the current R again and again would compound):
+    ///
+    /// ```
+    /// # use kalman::small::SmallStaticJointEkf;
+    /// # use kalman::{diag, Dims, JointEkfConfig, KalmanError, Measurement, MeasurementJacobian,
+    /// #              MeasurementParamJacobian, Process, ProcessJacobian, ProcessParamJacobian,
+    /// #              Result};
+    /// # use kalman::faer::{Mat, MatMut};
+    /// # /// x' = 0.9 x + θ₀, y = [x, x + θ₁].
+    /// # struct Offsets;
+    /// # impl Process<f64> for Offsets {
+    /// #     fn dims(&self) -> Dims { Dims { states: 1, params: 2, inputs: 0 } }
+    /// #     fn predict(&self, x: &[f64], th: &[f64], _: &[f64], _: f64, o: &mut [f64]) -> Result<()> {
+    /// #         o[0] = 0.9 * x[0] + th[0];
+    /// #         Ok(())
+    /// #     }
+    /// # }
+    /// # impl ProcessJacobian<f64> for Offsets {
+    /// #     fn df_dx(&self, _: &[f64], _: &[f64], _: &[f64], _: f64, mut f: MatMut<'_, f64>) -> Result<()> {
+    /// #         f[(0, 0)] = 0.9;
+    /// #         Ok(())
+    /// #     }
+    /// # }
+    /// # impl ProcessParamJacobian<f64> for Offsets {
+    /// #     fn df_dtheta(&self, _: &[f64], _: &[f64], _: &[f64], _: f64, mut g: MatMut<'_, f64>) -> Result<()> {
+    /// #         g[(0, 0)] = 1.0;
+    /// #         Ok(())
+    /// #     }
+    /// # }
+    /// # impl Measurement<f64> for Offsets {
+    /// #     fn measurement_dim(&self) -> usize { 2 }
+    /// #     fn measure(&self, x: &[f64], th: &[f64], y: &mut [f64]) -> Result<()> {
+    /// #         y[0] = x[0];
+    /// #         y[1] = x[0] + th[1];
+    /// #         Ok(())
+    /// #     }
+    /// # }
+    /// # impl MeasurementJacobian<f64> for Offsets {
+    /// #     fn dh_dx(&self, _: &[f64], _: &[f64], mut h: MatMut<'_, f64>) -> Result<()> {
+    /// #         h[(0, 0)] = 1.0;
+    /// #         h[(1, 0)] = 1.0;
+    /// #         Ok(())
+    /// #     }
+    /// # }
+    /// # impl MeasurementParamJacobian<f64> for Offsets {
+    /// #     fn dh_dtheta(&self, _: &[f64], _: &[f64], mut h: MatMut<'_, f64>) -> Result<()> {
+    /// #         h[(1, 1)] = 1.0;
+    /// #         Ok(())
+    /// #     }
+    /// # }
+    /// let r0 = Mat::from_fn(2, 2, |i, j| [[1e-4, 2e-5], [2e-5, 4e-4]][i][j]);
+    /// let config = JointEkfConfig::new(vec![0.0], diag(&[1.0]), diag(&[1e-6]), r0.clone(),
+    ///                                  vec![0.0; 2], diag(&[1.0; 2]), diag(&[1e-10; 2]));
+    /// // N = 1 state, P = 2 parameters, Z = 3, MM = 2 measurements.
+    /// let mut f = SmallStaticJointEkf::<f64, Offsets, 1, 2, 3, 2>::new(Offsets, config)?;
+    /// let (dt, truth) = (0.01, [0.05, -0.3]);
+    /// let mut x = 0.0;
+    /// // The scaled copy lives outside the loop: nothing is allocated per step.
+    /// let mut r = r0.clone();
+    /// for k in 0..300 {
+    ///     // R times a factor that decays from 300 to 1 over the first second.
+    ///     let t = k as f64 * dt;
+    ///     let factor = 1.0 + 299.0 * (1.0 - t).max(0.0);
+    ///     for j in 0..2 {
+    ///         for i in 0..2 {
+    ///             r[(i, j)] = factor * r0[(i, j)];
+    ///         }
+    ///     }
+    ///     f.set_measurement_noise(r.as_ref())?;
+    ///     x = 0.9 * x + truth[0];
+    ///     f.step(&[], dt, &[x, x + truth[1]])?;
+    /// }
+    /// assert_eq!(f.measurement_noise(), r0.as_ref()); // the factor is back to 1
+    /// assert!((f.params()[1] - truth[1]).abs() < 1e-2);
+    ///
+    /// // A matrix that is not a covariance is refused, naming the field, and
+    /// // the filter keeps its R.
+    /// let indefinite = Mat::from_fn(2, 2, |i, j| if i == j { 1e-4 } else { 2e-4 });
+    /// assert!(matches!(
+    ///     f.set_measurement_noise(indefinite.as_ref()),
+    ///     Err(KalmanError::InvalidConfig { field: "r", .. })
+    /// ));
+    /// assert_eq!(f.measurement_noise(), r0.as_ref());
+    /// # Ok::<(), KalmanError>(())
+    /// ```
+    pub fn set_measurement_noise(&mut self, r: MatRef<'_, T>) -> Result<()> {
+        self.r = common::covariance::<T, MM>("r", r, true)?;
         Ok(())
     }
 
