@@ -1362,6 +1362,165 @@ fn reset_state_covariance_sets_p_xx_clears_the_cross_terms_and_keeps_the_rest() 
 }
 
 // ---------------------------------------------------------------------------
+// A new measurement noise between steps.
+
+/// `a` with its measurement noise replaced by `r` (checkpoints carry R).
+fn with_r(c: &EkfCheckpoint<f64>, r: &Mat<f64>) -> EkfCheckpoint<f64> {
+    let mut c = c.clone();
+    c.r = kalman::MatrixData::from_mat(r.as_ref());
+    c
+}
+
+#[test]
+fn set_measurement_noise_gives_the_filter_built_with_that_r() {
+    let model = spring();
+    let run = spring_data(&model, 420, 61);
+    let dt = 0.01;
+    type Fast = SmallStaticJointEkf<f64, Spring, 2, 16, 18, 2>;
+    let config = spring_config(&model).with_nis_window(NisWindowConfig::new(25));
+    let r0 = config.r.clone();
+    let correlated = Mat::from_fn(2, 2, |i, j| [[4e-6, 1e-5], [1e-5, 5e-2]][i][j]);
+    for gate in [None, Some(9.21)] {
+        let mut f = Fast::new(model.clone(), config.clone()).unwrap();
+        f.set_innovation_gate(gate).unwrap();
+        for (u, y) in &run[..300] {
+            f.step(u, dt, y).unwrap();
+        }
+        let mut checked = 0;
+        for (k, (u, y)) in run[300..].iter().enumerate() {
+            // The configured R scaled by a decaying factor, then the
+            // configured R again, then a full replacement, one after the
+            // other (each step starts from the previous one's R).
+            let scaled = |c: f64| Mat::from_fn(2, 2, |i, j| c * r0[(i, j)]);
+            let r2 = match k % 4 {
+                0 => scaled(300.0 - 2.0 * k as f64),
+                1 => scaled(1.0),
+                2 => correlated.clone(),
+                _ => scaled(7.5),
+            };
+            let prior = f.checkpoint();
+            f.set_measurement_noise(r2.as_ref()).unwrap();
+            assert_eq!(f.measurement_noise(), r2.as_ref(), "R at {k}");
+            assert_eq!(f.checkpoint(), with_r(&prior, &r2), "only R changed at {k}");
+            // Some steps as a separate predict and update.
+            let step = |g: &mut Fast| {
+                if k % 3 == 0 {
+                    g.predict(u, dt).unwrap();
+                    g.update(y).unwrap()
+                } else {
+                    g.step(u, dt, y).unwrap()
+                }
+            };
+            let report = step(&mut f);
+            // A filter built with R2 and restored to the same prior: the
+            // same bits.
+            let mut fresh_config = config.clone();
+            fresh_config.r = r2.clone();
+            let mut fresh = Fast::new(model.clone(), fresh_config.clone()).unwrap();
+            fresh.set_innovation_gate(gate).unwrap();
+            fresh.restore(&with_r(&prior, &r2)).unwrap();
+            assert_eq!(step(&mut fresh), report, "report at {k}");
+            assert_eq!(fresh.checkpoint(), f.checkpoint(), "filter at {k}");
+            // The general joint EKF built with R2 from that prior, to 1e-12
+            // (it has no gate: only the ungated steps).
+            if !report.gated {
+                let mut general = JointEkf::new(model.clone(), fresh_config).unwrap();
+                general.restore(&with_r(&prior, &r2)).unwrap();
+                // (Its step is this filter's predict and update.)
+                let rg = general.step(u, dt, y).unwrap();
+                assert_eq!((report.step, report.dof), (rg.step, rg.dof));
+                let scale = rg.nis.abs().max(rg.dof as f64);
+                assert!((report.nis - rg.nis).abs() <= 1e-12 * scale, "NIS at {k}");
+                assert_close_tol("x", k, f.state(), general.state(), 1e-12);
+                assert_close_tol("theta", k, f.params(), general.params(), 1e-12);
+                assert_close_tol(
+                    "P",
+                    k,
+                    &flat(f.augmented_covariance()),
+                    &flat(general.augmented().covariance()),
+                    1e-12,
+                );
+                checked += 1;
+            }
+        }
+        assert!(
+            checked > 60,
+            "{checked} steps compared with the general filter"
+        );
+    }
+}
+
+#[test]
+fn a_measurement_noise_that_is_not_a_covariance_is_refused_and_changes_nothing() {
+    let model = spring();
+    let run = spring_data(&model, 100, 71);
+    type Fast = SmallStaticJointEkf<f64, Spring, 2, 16, 18, 2>;
+    let config = spring_config(&model);
+    let mut f = Fast::new(model.clone(), config.clone()).unwrap();
+    for (u, y) in &run {
+        f.step(u, 0.01, y).unwrap();
+    }
+    let r = |a: [[f64; 2]; 2]| Mat::from_fn(2, 2, |i, j| a[i][j]);
+    let bad: Vec<(Mat<f64>, &str)> = vec![
+        (r([[1e-6, 1e-4], [0.0, 1e-2]]), "not symmetric"),
+        (r([[1e-6, 0.0], [0.0, f64::NAN]]), "non-finite"),
+        (r([[1e-6, 0.0], [0.0, f64::INFINITY]]), "infinite"),
+        (diag(&[1e-6, 1e-2, 1.0]), "3 x 3"),
+        (Mat::zeros(2, 3), "2 x 3"),
+        (diag(&[1e-6]), "1 x 1"),
+        (r([[1e-2, 2e-2], [2e-2, 1e-2]]), "indefinite"),
+        (r([[1e-2, 1e-2], [1e-2, 1e-2]]), "singular"),
+        (r([[-1e-6, 0.0], [0.0, 1e-2]]), "negative variance"),
+    ];
+    let before = f.checkpoint();
+    for (m, what) in &bad {
+        let err = f.set_measurement_noise(m.as_ref()).unwrap_err();
+        match &err {
+            KalmanError::InvalidConfig { field, .. } => assert_eq!(*field, "r", "{what}"),
+            KalmanError::DimensionMismatch { what: field, .. } => {
+                assert_eq!(*field, "r", "{what}")
+            }
+            other => panic!("{what}: {other:?}"),
+        }
+        if (m.nrows(), m.ncols()) != (2, 2) {
+            assert!(
+                matches!(err, KalmanError::DimensionMismatch { .. }),
+                "{what}"
+            );
+        }
+        // The constructor's check and the general filter's, word for word.
+        let mut c = config.clone();
+        c.r = m.clone();
+        let built = Fast::new(model.clone(), c.clone()).map(|_| ()).unwrap_err();
+        assert_eq!(err, built, "{what}: the constructor's error");
+        let general = JointEkf::new(model.clone(), c).map(|_| ()).unwrap_err();
+        assert_eq!(err, general, "{what}: the general filter's error");
+        assert_eq!(
+            f.measurement_noise(),
+            config.r.as_ref(),
+            "{what}: R changed"
+        );
+        assert_eq!(f.checkpoint(), before, "{what}: the filter changed");
+    }
+    let msg = |m: &Mat<f64>| {
+        Fast::new(model.clone(), config.clone())
+            .unwrap()
+            .set_measurement_noise(m.as_ref())
+            .unwrap_err()
+            .to_string()
+    };
+    assert!(msg(&bad[0].0).contains("not symmetric"));
+    assert!(msg(&bad[1].0).contains("non-finite"));
+    assert!(msg(&bad[6].0).contains("positive definite (pivot 1)"));
+    // Asymmetry within the constructor's tolerance (1e-9 of the largest
+    // variance) is accepted, as there; the filter keeps stepping.
+    let nearly = r([[1e-6, 1e-5 + 1e-13], [1e-5, 1e-2]]);
+    f.set_measurement_noise(nearly.as_ref()).unwrap();
+    assert_eq!(f.measurement_noise(), nearly.as_ref());
+    f.step(&run[0].0, 0.01, &run[0].1).unwrap();
+}
+
+// ---------------------------------------------------------------------------
 // Checkpoints move between this filter and the general joint EKFs.
 
 #[test]
