@@ -1,8 +1,10 @@
 //! A counting global allocator shows that `SmallStaticJointEkf` allocates
 //! nothing in its calls once it is built: steps (with missing components,
 //! a mask, frozen parameters, gated outliers), separate predict and
-//! update, the state-covariance reset and a failed step (run without the
-//! test harness, so no other thread allocates while we count).
+//! update, the state-covariance reset, a new measurement noise every step
+//! (R scaled by a decaying factor, as the railway estimator does after
+//! releasing parameters) and failed calls (run without the test harness,
+//! so no other thread allocates while we count).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -90,11 +92,16 @@ fn run<const P: usize, const Z: usize>(knots: usize) -> Vec<(String, usize)> {
     let frozen: Vec<bool> = (0..P).map(|i| i % 3 == 0).collect();
     let thawed = vec![false; P];
     let reset = diag(&[0.1, 0.1]);
+    // R times a factor from 300 down to 1 over the first 100 steps, into a
+    // matrix made before counting; a wrong-sized R for a failed call.
+    let r0 = f.measurement_noise().to_owned();
+    let mut scaled = r0.clone();
+    let wrong_size = diag(&[1e-6, 1e-2, 1.0]);
     // The first steps outside the count (nothing is lazy, but be fair).
     for (u, y) in &data[..10] {
         f.step(u, dt, y).unwrap();
     }
-    let mut gated = 0;
+    let (mut gated, mut r_set) = (0, 0);
     let steps = count(|| {
         for (k, (u, y)) in data[10..].iter().enumerate() {
             if k == 500 {
@@ -102,6 +109,16 @@ fn run<const P: usize, const Z: usize>(knots: usize) -> Vec<(String, usize)> {
             }
             if k == 900 {
                 f.set_frozen_params(&thawed).unwrap();
+            }
+            if k <= 100 || k % 7 == 0 {
+                let factor = 1.0 + 299.0 * (1.0 - k as f64 / 100.0).max(0.0);
+                for j in 0..2 {
+                    for i in 0..2 {
+                        scaled[(i, j)] = factor * r0[(i, j)];
+                    }
+                }
+                f.set_measurement_noise(scaled.as_ref()).unwrap();
+                r_set += 1;
             }
             let r = match k % 4 {
                 0 => {
@@ -119,10 +136,12 @@ fn run<const P: usize, const Z: usize>(knots: usize) -> Vec<(String, usize)> {
         f.reset_state_covariance(reset.as_ref()).unwrap();
         assert!(f.step(&[f64::NAN], dt, &data[0].1).is_err());
         assert!(f.step(&data[0].0, dt, &[0.0; 3]).is_err());
+        assert!(f.set_measurement_noise(wrong_size.as_ref()).is_err());
     });
+    assert_eq!(f.measurement_noise(), r0.as_ref());
     vec![
-        (format!("P = {P}: 1990 steps"), steps),
-        (format!("P = {P}: reset and failed steps"), others),
+        (format!("P = {P}: 1990 steps, R set in {r_set}"), steps),
+        (format!("P = {P}: reset and failed calls"), others),
     ]
 }
 
