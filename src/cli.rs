@@ -124,6 +124,11 @@ pub struct EstimateArgs {
     /// The estimates CSV to write.
     #[arg(long, value_name = "FILE.csv")]
     pub out: PathBuf,
+    /// Also write the final estimate's summary (JSON): per wheelset
+    /// tanγe(3 mm), Np, the visited amplitudes, the conicity function over
+    /// 1–6 mm and Δr over ±6 mm, each with its standard deviation.
+    #[arg(long, value_name = "FILE.json")]
+    pub summary: Option<PathBuf>,
 }
 
 /// `conicity stability`.

@@ -79,6 +79,10 @@ pub struct EstimateConfig {
     /// Whether `[estimator]` sets `track_geometry` explicitly (otherwise it
     /// follows from whether a track-geometry file is given).
     pub track_geometry_explicit: bool,
+    /// Whether `[estimator]` sets `contact` explicitly (otherwise `estimate`
+    /// runs the profile estimator when the track geometry is known, the
+    /// linear one when it is not).
+    pub contact_explicit: bool,
 }
 
 /// 1-based line of `key` inside `[table]` (`""`: top level), 0 if not found.
@@ -121,6 +125,7 @@ impl EstimateConfig {
             contact: None,
             estimator: EstimatorConfig::default(),
             track_geometry_explicit: false,
+            contact_explicit: false,
         })
     }
 
@@ -233,6 +238,8 @@ impl EstimateConfig {
             config.estimator = e;
             config.track_geometry_explicit = key_line(text, "estimator", "track_geometry") > 0
                 || text.contains("estimator.track_geometry");
+            config.contact_explicit =
+                key_line(text, "estimator", "contact") > 0 || text.contains("estimator.contact");
         }
         Ok(config)
     }

@@ -9,3 +9,4 @@ pub mod geometry_report;
 pub mod io;
 pub mod paper_report;
 pub mod plot;
+pub mod service_report;

@@ -337,6 +337,11 @@ impl LineChart {
                     }
                     .map_err(|e| err(&e))?;
                     let legend_style = s.style;
+                    // A series without a name (e.g. the second edge of a
+                    // band) has no legend entry.
+                    if s.name.is_empty() {
+                        continue;
+                    }
                     anno.label(s.name.as_str()).legend(move |(x, y)| {
                         // One element type for every style: two dashes and a
                         // marker, the unused parts transparent.

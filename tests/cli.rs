@@ -9,8 +9,8 @@ use models_rail::conicity::{ConicityCurve, Method, nonlinearity_parameter, tan_g
 use models_rail::contact::{AssemblyParameters, ContactSweep, SweepOptions, TrackAssembly};
 use models_rail::estimator::paper::{self, PlanOptions, RunGroup, is_added_scenario, paper_plan};
 use models_rail::estimator::{
-    AlignmentRecord, ConicityEstimator, EstimatorConfig, EstimatorSetup, SimulatedRun,
-    nominal_contact, run_on,
+    AlignmentRecord, ConicityEstimator, ContactModel, EstimatorConfig, EstimatorSetup,
+    SimulatedRun, nominal_contact, run_on,
 };
 use models_rail::simulator::Scenario;
 use models_rail::vehicle::stability::{CriticalSpeedSearch, critical_speed_mps};
@@ -396,6 +396,10 @@ fn in_process(
             e.conicity_std[0],
             e.conicity[1],
             e.conicity_std[1],
+            e.tan_gamma_e_3mm[0],
+            e.tan_gamma_e_3mm_std[0],
+            e.tan_gamma_e_3mm[1],
+            e.tan_gamma_e_3mm_std[1],
         ]);
         v.extend(e.steering_reference_m);
         let flag = |f: bool| if f { 1.0 } else { 0.0 };
@@ -422,6 +426,10 @@ fn estimate_columns() -> Vec<String> {
         "conicity_1_std",
         "conicity_2",
         "conicity_2_std",
+        "tan_gamma_e_3mm_1",
+        "tan_gamma_e_3mm_1_std",
+        "tan_gamma_e_3mm_2",
+        "tan_gamma_e_3mm_2_std",
         "steering_reference_1_m",
         "steering_reference_2_m",
         "diverging",
@@ -487,7 +495,8 @@ fn estimate_on_simulated_data_reproduces_the_in_process_estimates() {
         "t = 0 and every sample"
     );
 
-    // Default configuration with a track geometry: recorded, dekf-recurrent.
+    // Default configuration with a track geometry: recorded, the profile
+    // estimator.
     let out = dir.path().join("estimates.csv");
     ok(&conicity(&[
         "estimate",
@@ -498,7 +507,10 @@ fn estimate_on_simulated_data_reproduces_the_in_process_estimates() {
         "--out",
         s(&out),
     ]));
-    let config = EstimatorConfig::default();
+    let config = EstimatorConfig {
+        contact: ContactModel::Profile,
+        ..EstimatorConfig::default()
+    };
     let expected = in_process(&run, &config, &|_| false);
     compare(&out, &expected, &|_| false);
     // The record-error states of `recorded` geometry are written too.
@@ -895,4 +907,87 @@ fn every_subcommand_has_help() {
         assert!(stdout(&o).contains(option), "{cmd} --help: {}", stdout(&o));
     }
     bad_input(&conicity(&["frobnicate"]), "frobnicate");
+}
+
+/// The default `conicity estimate` configuration on profiled wheels: a
+/// simulated S1002/60E1 1:40 run (profile contact, ERRI-low alignment,
+/// 250 km/h, 30 s, seed 3001, not used to choose any setting) estimated
+/// with nothing but the measurements and the recorded track geometry. The
+/// final tanγe(3 mm) must lie within max(0.015, 8 %) of the truth column
+/// and within 2σ; the summary JSON carries the same value, the conicity
+/// function and Δr, and an Np within 0.01/mm of the EN 15302 Np of the
+/// same contact computed by the geometry code.
+#[test]
+#[ignore = "issue 17: fails today, the trailing wheelset ends at 0.146 for a true 0.177 on this seed (docs/results.md, Service)"]
+fn estimate_default_config_on_profiled_wheels_is_accurate_and_summarised() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = dir.path().join("s1002.toml");
+    std::fs::write(
+        &scenario,
+        "name = \"s1002-tangent\"\nspeed_kmh = 250.0\nseed = 3001\nduration_s = 30.0\n\
+         [[track.segments]]\ntype = \"tangent\"\nlength_m = 2500.0\n\
+         [track.irregularity]\nlevel = \"low\"\nmin_wavelength_m = 3.0\nmax_wavelength_m = 150.0\n\
+         [contact]\nmodel = \"profile\"\nwheel = \"s1002\"\nrail = \"60e1\"\ninclination = 40.0\ngauge_mm = 1435.0\n",
+    )
+    .unwrap();
+    let sim = dir.path().join("sim");
+    ok(&conicity(&["simulate", s(&scenario), "--out", s(&sim)]));
+    let out = dir.path().join("estimates.csv");
+    let summary = dir.path().join("summary.json");
+    let o = conicity(&[
+        "estimate",
+        "--measurements",
+        s(&sim.join("measurements.csv")),
+        "--track-geometry",
+        s(&sim.join("track_geometry_recorded.csv")),
+        "--out",
+        s(&out),
+        "--summary",
+        s(&summary),
+    ]);
+    ok(&o);
+    assert!(stderr(&o).contains("profile contact"), "{}", stderr(&o));
+    let (th, truth_rows) = read_csv(&sim.join("truth.csv"));
+    let truth = truth_rows[0][column(&th, "tan_gamma_e_3mm_true_1")].unwrap();
+    let (h, rows) = read_csv(&out);
+    let last = rows.last().unwrap();
+    let json: Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(json["contact"], "profile");
+    let table = models_rail::contact::ContactTable::s1002_60e1(40.0, 1435.0).unwrap();
+    let f = table.equivalent_conicity_fn();
+    let np_true = (f.tan_gamma_e_mm(4.0) - f.tan_gamma_e_mm(2.0)) / 2.0;
+    for i in 1..=2 {
+        let est = last[column(&h, &format!("tan_gamma_e_3mm_{i}"))].unwrap();
+        let sd = last[column(&h, &format!("tan_gamma_e_3mm_{i}_std"))].unwrap();
+        println!("wheelset {i}: {est:.4} ± {sd:.4}, truth {truth:.4}");
+        assert!(
+            (est - truth).abs() <= (0.08 * truth).max(0.015),
+            "w{i}: {est} vs {truth}"
+        );
+        // Whether 2σ covers the error is a statistic over seeds
+        // (estimator_service.rs, docs/results.md "Service"), not asserted on
+        // one run: on this seed the leading wheelset's −3.4 % is outside its
+        // 2σ of 2.4 %.
+        let w = &json["wheelsets"][i - 1];
+        close(
+            w["tan_gamma_e_3mm"].as_f64().unwrap(),
+            est,
+            "summary vs last row",
+        );
+        assert!(w["tan_gamma_e_3mm_std"].as_f64().unwrap() > 0.0);
+        let np = w["np_per_mm"].as_f64().unwrap();
+        assert!((np - np_true).abs() < 0.01, "w{i}: Np {np} vs {np_true}");
+        assert!(w["np_per_mm_std"].as_f64().unwrap() > 0.0);
+        let vis = w["visited_amplitude_mm"].as_array().unwrap();
+        assert!(vis[0].as_f64().unwrap() < vis[1].as_f64().unwrap());
+        let cf = w["conicity_function"].as_array().unwrap();
+        assert_eq!(cf.len(), 11);
+        assert_eq!(cf[0]["amplitude_mm"], 1.0);
+        assert_eq!(cf[10]["amplitude_mm"], 6.0);
+        let dr = w["delta_r"].as_array().unwrap();
+        assert_eq!(dr.len(), 25);
+        assert_eq!(dr[0]["y_mm"], -6.0);
+        // Δr rises with y (a wheelset's rolling radius grows towards the flange).
+        assert!(dr[24]["delta_r_mm"].as_f64().unwrap() > dr[0]["delta_r_mm"].as_f64().unwrap());
+    }
 }

@@ -15,7 +15,8 @@
 use std::path::Path;
 
 use models_rail::estimator::{
-    AlignmentRecord, ConicityEstimator, EstimatorSetup, ParameterPrediction, TrackGeometry,
+    AlignmentRecord, ConicityEstimator, ContactModel, EstimatorSetup, ParameterPrediction,
+    TrackGeometry,
 };
 
 use crate::cli::EstimateArgs;
@@ -23,7 +24,7 @@ use crate::config::EstimateConfig;
 use crate::error::{Result, ToolError};
 use crate::io::{
     AtomicFile, DISTANCE_COLUMN, EstimatesWriter, MeasurementReader, MeasurementRow,
-    read_track_geometry,
+    read_track_geometry, summarise, write_atomic,
 };
 
 /// Largest deviation of an interval from a whole number of sample periods,
@@ -45,6 +46,9 @@ pub struct EstimateSummary {
     pub conicity: [f64; 2],
     /// Steps the windowed NIS test flagged as diverging.
     pub diverging_steps: u64,
+    /// The contact model the estimator ran (`profile` by default when the
+    /// track geometry is given, else `linear`).
+    pub contact: ContactModel,
 }
 
 /// The sample period from the first interval of the time column: the
@@ -72,11 +76,12 @@ fn config_error(config: &EstimateConfig, table: &str, key: &str, message: String
 /// [`ToolError::Input`] naming file, line and field for bad input;
 /// [`ToolError::Failed`] naming the line when a filter step fails.
 pub fn run(args: &EstimateArgs) -> Result<()> {
-    let summary = estimate(
+    let summary = estimate_with_summary(
         &args.measurements,
         args.track_geometry.as_deref(),
         args.config.as_deref(),
         &args.out,
+        args.summary.as_deref(),
     )?;
     eprintln!(
         "estimate: {} rows, {} steps ({} bridging gaps) at {} Hz into {}",
@@ -87,13 +92,19 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
         args.out.display()
     );
     eprintln!(
-        "final conicity: leading {:.4}, trailing {:.4}; windowed NIS flagged divergence on {} steps",
-        summary.conicity[0], summary.conicity[1], summary.diverging_steps
+        "final conicity ({}): leading {:.4}, trailing {:.4}; windowed NIS flagged divergence on {} steps",
+        match summary.contact {
+            ContactModel::Linear => "linear contact, λ",
+            ContactModel::Profile => "profile contact, tanγe(3 mm)",
+        },
+        summary.conicity[0],
+        summary.conicity[1],
+        summary.diverging_steps
     );
     Ok(())
 }
 
-/// The estimate of `run`, as a function.
+/// The estimate of `run`, as a function, without the summary JSON.
 ///
 /// # Errors
 /// As [`run`].
@@ -102,6 +113,21 @@ pub fn estimate(
     track_geometry: Option<&Path>,
     config_path: Option<&Path>,
     out: &Path,
+) -> Result<EstimateSummary> {
+    estimate_with_summary(measurements, track_geometry, config_path, out, None)
+}
+
+/// The estimate of `run`, with the summary JSON written to `summary_json`
+/// when given ([`crate::io::summarise`]).
+///
+/// # Errors
+/// As [`run`].
+pub fn estimate_with_summary(
+    measurements: &Path,
+    track_geometry: Option<&Path>,
+    config_path: Option<&Path>,
+    out: &Path,
+    summary_json: Option<&Path>,
 ) -> Result<EstimateSummary> {
     let mut config = match config_path {
         Some(p) => EstimateConfig::from_file(p)?,
@@ -116,6 +142,30 @@ pub fn estimate(
         };
     }
     let geometry = config.estimator.track_geometry;
+    if !config.contact_explicit {
+        // Real wheels are profiled: the profile estimator is the default
+        // wherever it can run (it needs the track geometry).
+        // (`run` says which it ran.)
+        config.estimator.contact = if geometry == TrackGeometry::Unknown {
+            ContactModel::Linear
+        } else {
+            ContactModel::Profile
+        };
+    }
+    // The measurements' header is checked before the record is built, so
+    // that a recording without distances is reported as such.
+    let uses_record = geometry != TrackGeometry::Unknown && table.is_some();
+    let mut reader = MeasurementReader::open(measurements, uses_record)?;
+    if uses_record && !reader.has_distance() && !config.speed_explicit {
+        return Err(ToolError::input(
+            measurements,
+            1,
+            Some(DISTANCE_COLUMN),
+            "the header has no column `distance_m`, needed with a track geometry; \
+             or set `speed_kmh` (and `start_distance_m`) in the config for distance = \
+             start + speed × time",
+        ));
+    }
     let record = match (geometry, &table) {
         (TrackGeometry::Unknown, Some(_)) => {
             eprintln!(
@@ -161,17 +211,6 @@ pub fn estimate(
         (None, ParameterPrediction::Constant) => None,
     };
 
-    let mut reader = MeasurementReader::open(measurements, record.is_some())?;
-    if record.is_some() && !reader.has_distance() && !config.speed_explicit {
-        return Err(ToolError::input(
-            measurements,
-            1,
-            Some(DISTANCE_COLUMN),
-            "the header has no column `distance_m`, needed with a track geometry; \
-             or set `speed_kmh` (and `start_distance_m`) in the config for distance = \
-             start + speed × time",
-        ));
-    }
     let first = reader
         .next_row()?
         .ok_or_else(|| ToolError::input(measurements, 1, None, "no data rows after the header"))?;
@@ -243,6 +282,7 @@ pub fn estimate(
         sample_period_s,
         conicity: estimator.conicity(),
         diverging_steps: 0,
+        contact: config.estimator.contact,
     };
     let (first_time, first_distance) = (first.time_s, first.distance_m);
     let mut previous = first;
@@ -292,6 +332,14 @@ pub fn estimate(
     }
     summary.conicity = estimator.conicity();
     writer.finish()?;
+    if let Some(path) = summary_json {
+        let json = summarise(&estimator)?;
+        let text = serde_json::to_string_pretty(&json).map_err(|e| ToolError::Failed {
+            context: format!("{}: summary", path.display()),
+            source: models_rail::RailError::invalid("summary", e.to_string()),
+        })?;
+        write_atomic(path, text.as_bytes())?;
+    }
 
     if let (Some(d0), Some(d1)) = (first_distance, last_distance) {
         let run_time = previous.time_s - first_time;

@@ -21,6 +21,9 @@ use super::{emit, usage};
 use crate::cli::PaperArgs;
 use crate::error::{Result, ToolError};
 use crate::paper_report::{self, Failure};
+use crate::service_report::{self, ServiceRun};
+use models_rail::estimator::EstimatorConfig;
+use models_rail::estimator::service::{ANNEX_E_DIR, ServiceCase, run_service};
 
 /// Every how many samples the time series keeps a row (1 kHz → 20 Hz).
 pub const SERIES_DECIMATION: usize = 50;
@@ -92,8 +95,27 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         })
         .collect();
 
-    let written = paper_report::write_all(out, &plan, &summaries, &series, &failures)?;
+    let mut written = paper_report::write_all(out, &plan, &summaries, &series, &failures)?;
+
+    // The service study (issue 17): the profile estimator on real wheels.
+    let service_seeds = service_report::service_seeds(seeds);
+    let (cases, duration_s): (Vec<ServiceCase>, f64) = if args.quick {
+        (vec![ServiceCase::S1002In40, ServiceCase::E5], 10.0)
+    } else {
+        (ServiceCase::ALL.to_vec(), 60.0)
+    };
+    let service = run_service_study(&cases, &service_seeds, duration_s);
+    written.extend(service_report::write_all(
+        out,
+        &service,
+        &service_seeds,
+        duration_s,
+    )?);
     emit(&paper_report::terminal_table(&summaries))?;
+    emit(&service_report::markdown(
+        &service_report::summarise(&service, duration_s),
+        &service_seeds,
+    ))?;
     eprintln!(
         "paper: {} runs of {} configurations on {} seed(s) in {:.1} s; {} files in {}",
         results.len(),
@@ -201,4 +223,37 @@ fn run_plan(plan: &PaperPlan, nominal: &[Option<(ConicityFunction, f64)>]) -> Ve
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     results.sort_by_key(|r| (r.config, r.seed));
     results
+}
+
+/// The service study: every case on every seed, in parallel, the default
+/// estimator configuration with profile contact.
+fn run_service_study(cases: &[ServiceCase], seeds: &[u64], duration_s: f64) -> Vec<ServiceRun> {
+    let units: Vec<(ServiceCase, u64)> = cases
+        .iter()
+        .flat_map(|&c| seeds.iter().map(move |&s| (c, s)))
+        .collect();
+    let bar = progress_bar(units.len() as u64);
+    let config = EstimatorConfig::default();
+    let mut runs: Vec<ServiceRun> = units
+        .par_iter()
+        .map(|&(case, seed)| {
+            bar.set_message(format!("service {} seed {seed}", case.name()));
+            let outcome = (|| -> models_rail::Result<_> {
+                let mut scenario = case.scenario(seed, std::path::Path::new(ANNEX_E_DIR))?;
+                scenario.duration_s = duration_s;
+                let run = SimulatedRun::simulate(&scenario)?;
+                run_service(&run, &config, SERIES_DECIMATION)
+            })()
+            .map_err(|e| e.to_string());
+            bar.inc(1);
+            ServiceRun {
+                case,
+                seed,
+                outcome,
+            }
+        })
+        .collect();
+    bar.finish_and_clear();
+    runs.sort_by_key(|r| (ServiceCase::ALL.iter().position(|c| *c == r.case), r.seed));
+    runs
 }

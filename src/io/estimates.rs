@@ -2,7 +2,11 @@
 //!
 //! Columns: `time_s`; every estimated state by its DESIGN.md §3 name
 //! ([`State::csv_name`]) followed by `<name>_std`; `conicity_1`,
-//! `conicity_1_std`, `conicity_2`, `conicity_2_std`;
+//! `conicity_1_std`, `conicity_2`, `conicity_2_std` (λ with linear contact,
+//! tanγe(3 mm) with profile contact); `tan_gamma_e_3mm_1`,
+//! `tan_gamma_e_3mm_1_std`, `tan_gamma_e_3mm_2`, `tan_gamma_e_3mm_2_std`
+//! (EN 15302 at 3 mm: equal to λ with linear contact;
+//! [`StepEstimate::tan_gamma_e_3mm`]);
 //! `steering_reference_1_m`, `steering_reference_2_m` (paper Eq. 36);
 //! `diverging` (1 while the windowed NIS test of the whole innovation flags
 //! divergence, issue 7); `diverging_w1`, `diverging_w2` (the same test on
@@ -42,6 +46,10 @@ pub fn estimates_columns(record_errors: bool) -> Vec<String> {
     for i in 1..=2 {
         c.push(format!("conicity_{i}"));
         c.push(format!("conicity_{i}_std"));
+    }
+    for i in 1..=2 {
+        c.push(format!("tan_gamma_e_3mm_{i}"));
+        c.push(format!("tan_gamma_e_3mm_{i}_std"));
     }
     c.push("steering_reference_1_m".into());
     c.push("steering_reference_2_m".into());
@@ -156,6 +164,14 @@ impl EstimatesWriter {
         for i in 0..2 {
             self.push(conicity[i]);
             self.push(conicity_std[i]);
+        }
+        let (t, t_std) = match step {
+            Some(e) => (e.tan_gamma_e_3mm, e.tan_gamma_e_3mm_std),
+            None => (conicity, conicity_std),
+        };
+        for i in 0..2 {
+            self.push(t[i]);
+            self.push(t_std[i]);
         }
         self.push(steering[0]);
         self.push(steering[1]);

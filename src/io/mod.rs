@@ -7,6 +7,7 @@ mod atomic;
 mod estimates;
 mod fields;
 mod measurements;
+mod summary;
 mod track_geometry;
 
 pub use atomic::{AtomicFile, partial_path, write_atomic};
@@ -15,4 +16,5 @@ pub use fields::{FieldValue, fmt_f64, parse_number};
 pub use measurements::{
     DISTANCE_COLUMN, MeasurementReader, MeasurementRow, REQUIRED_MEASUREMENT_COLUMNS,
 };
+pub use summary::{CurvePoint, DeltaRPoint, EstimateSummaryJson, WheelsetSummary, summarise};
 pub use track_geometry::{TrackGeometryTable, parse_track_geometry, read_track_geometry};

@@ -27,7 +27,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use kalman::{Bounds, DualEkf, DualEkfConfig, JointEkf, JointEkfConfig, ParamJacobianMode, diag};
 use models_rail::estimator::fast::{self, BoxedFilter};
 use models_rail::estimator::{
-    AlignmentModel, ConicityEstimator, ConicityModel, DiscreteModel, Discretisation,
+    AlignmentModel, ConicityEstimator, ConicityModel, ContactModel, DiscreteModel, Discretisation,
     EstimatorConfig, EstimatorSetup, FilterKind, RailParameterProcess, TrackGeometry,
 };
 use models_rail::simulator::{Scenario, Simulator};
@@ -120,6 +120,20 @@ fn bench(c: &mut Criterion) {
             });
         }
     }
+    // The profile estimator (issue 17): 18 states, 80 parameters, 6 rows,
+    // the EN 15302 refresh every 0.1 s included (exact geometry here, as
+    // the linear runs above).
+    let config = EstimatorConfig {
+        contact: ContactModel::Profile,
+        track_geometry: TrackGeometry::Exact,
+        ..Default::default()
+    };
+    let make = || {
+        ConicityEstimator::new(&config, EstimatorSetup::for_scenario(&scenario)).expect("estimator")
+    };
+    bench_stream(&mut group, "profile/rk4", &data, make, |est, (y, a)| {
+        black_box(est.step_with_alignment(y, *a).expect("step"));
+    });
     group.finish();
 
     // The bare filters, fast and general, on one configuration (the

@@ -93,6 +93,40 @@ pub fn tan_gamma_e(dr: &DeltaRFunction, method: Method, amplitude_mm: f64) -> Re
     })
 }
 
+/// tanγe(ŷ) by the EN 15302 kinematic method at several amplitudes (mm),
+/// written into `out` (one value per amplitude): one solver for the whole
+/// list, so cheaper than calling [`tan_gamma_e`] per amplitude.
+///
+/// # Errors
+/// As [`kinematic`]; `out` must be as long as `amplitudes_mm`.
+///
+/// ```
+/// use models_rail::conicity::{DeltaRFunction, kinematic_curve};
+/// // A cone: Δr = 2 λ y with λ = 0.1 has tanγe = 0.1 at every amplitude.
+/// let dr = DeltaRFunction::new(vec![-10.0, 0.0, 10.0], vec![-2.0, 0.0, 2.0])?;
+/// let mut out = [0.0; 3];
+/// kinematic_curve(&dr, &[1.0, 3.0, 6.0], &mut out)?;
+/// assert!(out.iter().all(|t| (t - 0.1).abs() < 1e-9));
+/// # Ok::<(), models_rail::RailError>(())
+/// ```
+pub fn kinematic_curve(dr: &DeltaRFunction, amplitudes_mm: &[f64], out: &mut [f64]) -> Result<()> {
+    if out.len() != amplitudes_mm.len() {
+        return Err(RailError::invalid(
+            "out",
+            format!(
+                "needs one value per amplitude ({}), has {}",
+                amplitudes_mm.len(),
+                out.len()
+            ),
+        ));
+    }
+    let solver = KinematicSolver::new(dr)?;
+    for (o, &a) in out.iter_mut().zip(amplitudes_mm) {
+        *o = solver.solve(a)?.tan_gamma_e;
+    }
+    Ok(())
+}
+
 /// Nonlinearity parameter Np: the slope of tanγe(ŷ) between ŷ = 2 mm and
 /// 4 mm, (tanγe(4) − tanγe(2)) / 2 mm, in 1/mm (EN 15302:2021; paper §5.2).
 pub fn nonlinearity_parameter(dr: &DeltaRFunction, method: Method) -> Result<f64> {

@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::profile_config::{ContactModel, ProfileSettings};
 use crate::{RailError, Result};
 
 /// Which filter estimates the conicity (names as in DESIGN.md §8).
@@ -94,7 +95,7 @@ pub enum ParameterPrediction {
 #[serde(rename_all = "snake_case")]
 pub enum RecordFilter {
     /// The Wiener smoother fitted to the record's own spectrum and the
-    /// configured noise ([`WienerSmoother`]): the error it leaves is
+    /// configured noise ([`WienerSmoother`](super::record_filter::WienerSmoother)): the error it leaves is
     /// uncorrelated with the smoothed record, which keeps the conicity
     /// estimate free of the errors-in-variables bias (the default).
     #[default]
@@ -251,6 +252,11 @@ pub struct EstimatorConfig {
     pub excitation_gate: f64,
     /// Averaging time of the excitation gate (s).
     pub excitation_window_s: f64,
+    /// The contact model: `linear` (one conicity per wheelset, the paper's)
+    /// or `profile` (each wheelset's Δr(y), reported as EN 15302 tanγe).
+    pub contact: ContactModel,
+    /// Settings of the profile estimator (`[estimator.profile]`).
+    pub profile: ProfileSettings,
 }
 
 impl Default for EstimatorConfig {
@@ -276,6 +282,8 @@ impl Default for EstimatorConfig {
             nis_window: 1000,
             excitation_gate: 25.0,
             excitation_window_s: 0.5,
+            contact: ContactModel::Linear,
+            profile: ProfileSettings::default(),
         }
     }
 }
@@ -385,6 +393,7 @@ impl EstimatorConfig {
         non_negative("excitation_gate", self.excitation_gate)?;
         positive("excitation_window_s", self.excitation_window_s)?;
         non_negative("record_noise_m", self.record_noise_m)?;
+        self.profile.validate()?;
         Ok(())
     }
 }

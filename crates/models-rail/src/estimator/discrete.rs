@@ -1,8 +1,11 @@
 //! The estimator model discretised as configured: explicit Euler (the
 //! paper's Eqs. 15–16) or RK4, both with exact Jacobians of the discrete map.
+//! The measurement is the continuous model's, passed through.
 
 use faer::MatMut;
-use kalman::discretize::{Euler, Rk4};
+use kalman::discretize::{
+    ContinuousJacobian, ContinuousParamJacobian, ContinuousProcess, Euler, Rk4,
+};
 use kalman::{
     Dims, Measurement, MeasurementJacobian, MeasurementParamJacobian, Process, ProcessJacobian,
     ProcessParamJacobian, Result as KResult,
@@ -11,18 +14,19 @@ use kalman::{
 use super::config::Discretisation;
 use super::model::ConicityModel;
 
-/// [`ConicityModel`] with the configured discretisation.
+/// A continuous estimator model ([`ConicityModel`] by default, or the
+/// profile model) with the configured discretisation.
 #[derive(Debug, Clone)]
-pub enum DiscreteModel {
+pub enum DiscreteModel<M: ContinuousProcess<f64> = ConicityModel> {
     /// Explicit Euler.
-    Euler(Euler<f64, ConicityModel>),
+    Euler(Euler<f64, M>),
     /// Classical RK4 (boxed: its stage buffers make it the larger variant).
-    Rk4(Box<Rk4<f64, ConicityModel>>),
+    Rk4(Box<Rk4<f64, M>>),
 }
 
-impl DiscreteModel {
+impl<M: ContinuousProcess<f64>> DiscreteModel<M> {
     /// Discretises `model`.
-    pub fn new(model: ConicityModel, how: Discretisation) -> Self {
+    pub fn new(model: M, how: Discretisation) -> Self {
         match how {
             Discretisation::Euler => Self::Euler(Euler::new(model)),
             Discretisation::Rk4 => Self::Rk4(Box::new(Rk4::new(model))),
@@ -30,7 +34,7 @@ impl DiscreteModel {
     }
 
     /// The continuous model.
-    pub fn continuous(&self) -> &ConicityModel {
+    pub fn continuous(&self) -> &M {
         match self {
             Self::Euler(m) => m.inner(),
             Self::Rk4(m) => m.inner(),
@@ -47,7 +51,7 @@ macro_rules! dispatch {
     };
 }
 
-impl Process<f64> for DiscreteModel {
+impl<M: ContinuousProcess<f64>> Process<f64> for DiscreteModel<M> {
     fn dims(&self) -> Dims {
         dispatch!(self, m => m.dims())
     }
@@ -56,13 +60,15 @@ impl Process<f64> for DiscreteModel {
     }
 }
 
-impl ProcessJacobian<f64> for DiscreteModel {
+impl<M: ContinuousJacobian<f64>> ProcessJacobian<f64> for DiscreteModel<M> {
     fn df_dx(&self, x: &[f64], th: &[f64], u: &[f64], dt: f64, f: MatMut<'_, f64>) -> KResult<()> {
         dispatch!(self, m => m.df_dx(x, th, u, dt, f))
     }
 }
 
-impl ProcessParamJacobian<f64> for DiscreteModel {
+impl<M: ContinuousJacobian<f64> + ContinuousParamJacobian<f64>> ProcessParamJacobian<f64>
+    for DiscreteModel<M>
+{
     fn df_dtheta(
         &self,
         x: &[f64],
@@ -75,7 +81,7 @@ impl ProcessParamJacobian<f64> for DiscreteModel {
     }
 }
 
-impl Measurement<f64> for DiscreteModel {
+impl<M: ContinuousProcess<f64> + Measurement<f64>> Measurement<f64> for DiscreteModel<M> {
     fn measurement_dim(&self) -> usize {
         dispatch!(self, m => m.measurement_dim())
     }
@@ -84,13 +90,17 @@ impl Measurement<f64> for DiscreteModel {
     }
 }
 
-impl MeasurementJacobian<f64> for DiscreteModel {
+impl<M: ContinuousProcess<f64> + MeasurementJacobian<f64>> MeasurementJacobian<f64>
+    for DiscreteModel<M>
+{
     fn dh_dx(&self, x: &[f64], th: &[f64], h: MatMut<'_, f64>) -> KResult<()> {
         dispatch!(self, m => m.dh_dx(x, th, h))
     }
 }
 
-impl MeasurementParamJacobian<f64> for DiscreteModel {
+impl<M: ContinuousProcess<f64> + MeasurementParamJacobian<f64>> MeasurementParamJacobian<f64>
+    for DiscreteModel<M>
+{
     fn dh_dtheta(&self, x: &[f64], th: &[f64], h: MatMut<'_, f64>) -> KResult<()> {
         dispatch!(self, m => m.dh_dtheta(x, th, h))
     }

@@ -166,6 +166,8 @@ pub struct SimulatedRun {
     pub samples: Vec<Sample>,
     /// The track-geometry record of the run (DESIGN.md §5 `recorded`).
     pub record: Vec<RecordedGeometryRow>,
+    /// Each wheelset's truth contact table (`None` for linear contact).
+    pub contact_tables: [Option<ContactTable>; 2],
 }
 
 impl SimulatedRun {
@@ -181,10 +183,12 @@ impl SimulatedRun {
         while let Some(s) = sim.next_sample()? {
             samples.push(s);
         }
+        let contact_tables = [0, 1].map(|i| sim.contact_table(i).cloned());
         Ok(Self {
             scenario: scenario.clone(),
             samples,
             record,
+            contact_tables,
         })
     }
 }

@@ -11,9 +11,14 @@ pub mod fast;
 pub mod model;
 pub mod paper;
 pub mod parameter_process;
+pub mod profile_config;
+pub mod profile_estimator;
+pub mod profile_functional;
 pub mod profile_model;
+pub mod profile_prior;
 pub mod record_filter;
 pub mod run;
+pub mod service;
 mod step_table;
 pub mod track_input;
 
@@ -28,5 +33,8 @@ pub use experiment::{
 };
 pub use model::{AlignmentModel, ConicityModel, N_MEASUREMENTS, alignment_error_index};
 pub use parameter_process::{RailParameterProcess, SmoothConicity};
+pub use profile_config::{ContactModel, ProfileSettings};
+pub use profile_estimator::{ProfileEstimator, ProfileStep, WheelsetProfile};
+pub use profile_functional::Reported;
 pub use run::{ConicityEstimator, EstimatorSetup, StepEstimate};
 pub use track_input::{AlignmentRecord, RecordErrorModel};

@@ -46,7 +46,7 @@
 //! accelerometers therefore see the contact-angle force and μ, so the
 //! measurement depends on θ here (`∂h/∂θ ≠ 0`), unlike in the linear model.
 
-use std::cell::Cell;
+use std::cell::{Cell, Ref, RefCell};
 
 use faer::{Mat, MatMut};
 use kalman::discretize::{ContinuousJacobian, ContinuousParamJacobian, ContinuousProcess};
@@ -544,6 +544,31 @@ pub struct ProfileConicityModel {
     /// The centring prior ([`ProfileConicityModel::with_centring_rows`],
     /// [`ProfileConicityModel::with_centring_states`]).
     centring: Centring,
+    /// A and H at the last scale factors seen: a filter step evaluates the
+    /// model some twenty times at one θ, and forming `base + Σ s_j part_j`
+    /// each time was most of the step's cost.
+    scaled: RefCell<Scaled>,
+}
+
+/// A and H at given scale factors ([`ProfileConicityModel::scaled`]).
+#[derive(Debug, Clone)]
+struct Scaled {
+    /// The scale factors they were formed at (θ at the parts' indices).
+    key: Vec<f64>,
+    valid: bool,
+    a: Mat<f64>,
+    h: Mat<f64>,
+}
+
+impl Scaled {
+    fn empty() -> Self {
+        Self {
+            key: Vec::new(),
+            valid: false,
+            a: Mat::zeros(0, 0),
+            h: Mat::zeros(0, 0),
+        }
+    }
 }
 
 impl ProfileConicityModel {
@@ -644,6 +669,7 @@ impl ProfileConicityModel {
             spin_per_mass: params.f23_nm / (params.r0_m * params.m_w_kg),
             measurement_alignment: Cell::new([0.0; 2]),
             centring: Centring::None,
+            scaled: RefCell::new(Scaled::empty()),
         })
     }
 
@@ -703,6 +729,7 @@ impl ProfileConicityModel {
         }
         self.n = n;
         self.centring = Centring::LowPass { tau_s, first: n0 };
+        *self.scaled.get_mut() = Scaled::empty();
         Ok(self)
     }
 
@@ -804,6 +831,34 @@ impl ProfileConicityModel {
         self.creep_scale(theta) * self.inverse_inertia_scale(theta) * self.moment_gain
     }
 
+    /// A and H at the scale factors of `theta`, formed once per θ.
+    fn scaled(&self, theta: &[f64]) -> Ref<'_, Scaled> {
+        {
+            let mut c = self.scaled.borrow_mut();
+            let hit = c.valid
+                && c.key.len() == self.a.parts.len()
+                && self
+                    .a
+                    .parts
+                    .iter()
+                    .zip(&c.key)
+                    .all(|((j, _), k)| theta[*j] == *k);
+            if !hit {
+                let c = &mut *c;
+                if c.a.nrows() != self.a.base.nrows() || c.a.ncols() != self.a.base.ncols() {
+                    c.a = Mat::zeros(self.a.base.nrows(), self.a.base.ncols());
+                    c.h = Mat::zeros(self.h.base.nrows(), self.h.base.ncols());
+                }
+                self.a.at(theta, c.a.as_mut());
+                self.h.at(theta, c.h.as_mut());
+                c.key.clear();
+                c.key.extend(self.a.parts.iter().map(|(j, _)| theta[*j]));
+                c.valid = true;
+            }
+        }
+        self.scaled.borrow()
+    }
+
     /// `Δr_i` at wheelset i's displacement relative to its rails.
     #[inline]
     fn delta_r_at(&self, x: &[f64], theta: &[f64], u: &[f64], i: usize) -> DeltaRAt {
@@ -890,16 +945,15 @@ impl ContinuousProcess<f64> for ProfileConicityModel {
     fn derivative(&self, x: &[f64], theta: &[f64], u: &[f64], dxdt: &mut [f64]) -> KResult<()> {
         self.measurement_alignment.set([u[0], u[1]]);
         let n = self.n;
-        for (r, d) in dxdt.iter_mut().enumerate() {
-            let mut s = 0.0;
-            for c in 0..n {
-                let mut a = self.a.base[(r, c)];
-                for (j, part) in &self.a.parts {
-                    a += theta[*j] * part[(r, c)];
+        {
+            let scaled = self.scaled(theta);
+            for (r, d) in dxdt.iter_mut().enumerate() {
+                let mut s = 0.0;
+                for (c, xc) in x.iter().enumerate().take(n) {
+                    s += scaled.a[(r, c)] * xc;
                 }
-                s += a * x[c];
+                *d = s;
             }
-            *d = s;
         }
         let mc = self.moment_coefficient(theta);
         let ag = self.angle_gain(theta);
@@ -922,7 +976,7 @@ impl ContinuousProcess<f64> for ProfileConicityModel {
 
 impl ContinuousJacobian<f64> for ProfileConicityModel {
     fn dfc_dx(&self, x: &[f64], theta: &[f64], u: &[f64], mut a: MatMut<'_, f64>) -> KResult<()> {
-        self.a.at(theta, a.as_mut());
+        a.copy_from(&self.scaled(theta).a);
         let mc = self.moment_coefficient(theta);
         let ag = self.angle_gain(theta);
         for i in 0..2 {
@@ -983,16 +1037,15 @@ impl Measurement<f64> for ProfileConicityModel {
     /// [`ProfileConicityModel::set_measurement_alignment`] to evaluate the
     /// sensors without a prediction.
     fn measure(&self, x: &[f64], theta: &[f64], y: &mut [f64]) -> KResult<()> {
-        for (r, yr) in y[..N_MEASUREMENTS].iter_mut().enumerate() {
-            let mut s = 0.0;
-            for c in 0..self.n {
-                let mut h = self.h.base[(r, c)];
-                for (j, part) in &self.h.parts {
-                    h += theta[*j] * part[(r, c)];
+        {
+            let scaled = self.scaled(theta);
+            for (r, yr) in y[..N_MEASUREMENTS].iter_mut().enumerate() {
+                let mut s = 0.0;
+                for (c, xc) in x.iter().enumerate().take(self.n) {
+                    s += scaled.h[(r, c)] * xc;
                 }
-                s += h * x[c];
+                *yr = s;
             }
-            *yr = s;
         }
         let ag = self.angle_gain(theta);
         let u = self.measurement_alignment.get();
@@ -1011,7 +1064,9 @@ impl Measurement<f64> for ProfileConicityModel {
 
 impl MeasurementJacobian<f64> for ProfileConicityModel {
     fn dh_dx(&self, x: &[f64], theta: &[f64], mut h: MatMut<'_, f64>) -> KResult<()> {
-        self.h.at(theta, h.as_mut().subrows_mut(0, N_MEASUREMENTS));
+        h.as_mut()
+            .subrows_mut(0, N_MEASUREMENTS)
+            .copy_from(&self.scaled(theta).h);
         let ag = self.angle_gain(theta);
         let u = self.measurement_alignment.get();
         for i in 0..2 {

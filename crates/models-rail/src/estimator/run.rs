@@ -13,6 +13,8 @@ use super::config::{
 use super::discrete::DiscreteModel;
 use super::model::{AlignmentModel, ConicityModel, N_MEASUREMENTS, alignment_error_index};
 use super::parameter_process::RailParameterProcess;
+use super::profile_config::ContactModel;
+use super::profile_estimator::ProfileEstimator;
 use super::track_input::AlignmentRecord;
 use crate::conicity::ConicityFunction;
 use crate::simulator::Scenario;
@@ -67,6 +69,15 @@ pub struct StepEstimate {
     pub conicity: [f64; 2],
     /// Its standard deviation.
     pub conicity_std: [f64; 2],
+    /// tanγe(3 mm) (EN 15302) of each wheelset: the conicity itself with
+    /// linear contact (a cone's tanγe is its conicity at every amplitude);
+    /// with profile contact, that of the estimated Δr (then also
+    /// [`conicity`](Self::conicity)), refreshed every
+    /// `report_interval_s`.
+    pub tan_gamma_e_3mm: [f64; 2],
+    /// Its standard deviation (with profile contact: the filter's and the
+    /// representation's, [`Reported`](super::Reported)).
+    pub tan_gamma_e_3mm_std: [f64; 2],
     /// Wheelset lateral displacements `[y_w1, y_w2]` (m).
     pub lateral_displacement_m: [f64; 2],
     /// Estimated curvature (1/m).
@@ -103,25 +114,8 @@ struct Gate {
 /// 250 km/h), shorter than a 3.6 s transition.
 const OFFSET_TIME_S: f64 = 0.2;
 
-/// The conicity estimator.
-///
-/// # Example
-/// ```
-/// use models_rail::estimator::{ConicityEstimator, EstimatorConfig, EstimatorSetup, TrackGeometry};
-/// use models_rail::simulator::{Scenario, Simulator};
-/// let mut scenario = Scenario::paper("tangent-1in40")?;
-/// scenario.duration_s = 0.2;
-/// let config = EstimatorConfig { track_geometry: TrackGeometry::Exact, ..Default::default() };
-/// let setup = EstimatorSetup::for_scenario(&scenario);
-/// let mut est = ConicityEstimator::new(&config, setup)?;
-/// for sample in Simulator::new(&scenario)?.skip(1) {
-///     let s = sample?;
-///     est.step_with_alignment(&s.measurement.to_array(), s.truth.alignment_m)?;
-/// }
-/// assert!(est.conicity()[0] > 0.0);
-/// # Ok::<(), models_rail::RailError>(())
-/// ```
-pub struct ConicityEstimator {
+/// The linear-contact estimator (the paper's model).
+struct LinearEstimator {
     config: EstimatorConfig,
     filter: Filter,
     n: usize,
@@ -142,9 +136,9 @@ pub struct ConicityEstimator {
     steps: u64,
 }
 
-impl std::fmt::Debug for ConicityEstimator {
+impl std::fmt::Debug for LinearEstimator {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ConicityEstimator")
+        f.debug_struct("LinearEstimator")
             .field("config", &self.config)
             .field("n", &self.n)
             .field("steps", &self.steps)
@@ -152,7 +146,7 @@ impl std::fmt::Debug for ConicityEstimator {
     }
 }
 
-impl ConicityEstimator {
+impl LinearEstimator {
     /// Builds the configured estimator.
     ///
     /// # Errors
@@ -293,19 +287,12 @@ impl ConicityEstimator {
     /// A distance outside the record; filter errors (the estimator is then
     /// unchanged).
     pub fn step(&mut self, y: &[f64; N_MEASUREMENTS], distance_m: f64) -> Result<StepEstimate> {
-        let u = match (&self.record, self.config.track_geometry) {
-            (_, TrackGeometry::Unknown) => [0.0, 0.0],
-            (Some(rec), _) => rec.at_wheelsets(distance_m, self.half_wheelbase_m)?,
-            (None, g) => {
-                return Err(RailError::invalid(
-                    "track_geometry",
-                    format!(
-                        "`{}` track geometry needs a track-geometry record",
-                        g.name()
-                    ),
-                ));
-            }
-        };
+        let u = alignment_at(
+            self.record.as_ref(),
+            self.config.track_geometry,
+            distance_m,
+            self.half_wheelbase_m,
+        )?;
         self.step_with_alignment(y, u)
     }
 
@@ -422,9 +409,12 @@ impl ConicityEstimator {
         let pt = self.filter.param_covariance();
         let x = self.filter.state();
         let kappa = x[State::KAPPA.index()];
+        let conicity_std = [pt[(0, 0)].max(0.0).sqrt(), pt[(1, 1)].max(0.0).sqrt()];
         StepEstimate {
             conicity: [th[0], th[1]],
-            conicity_std: [pt[(0, 0)].max(0.0).sqrt(), pt[(1, 1)].max(0.0).sqrt()],
+            conicity_std,
+            tan_gamma_e_3mm: [th[0], th[1]],
+            tan_gamma_e_3mm_std: conicity_std,
             lateral_displacement_m: [x[State::YW1.index()], x[State::YW2.index()]],
             curvature_per_m: kappa,
             cant_rad: x[State::PHI.index()],
@@ -445,11 +435,6 @@ impl ConicityEstimator {
     /// states for `recorded` geometry).
     pub fn state(&self) -> &[f64] {
         self.filter.state()
-    }
-
-    /// Standard deviation of state `i`.
-    pub fn state_std(&self, i: usize) -> f64 {
-        self.filter.state_covariance()[(i, i)].max(0.0).sqrt()
     }
 
     /// The state covariance.
@@ -478,8 +463,269 @@ impl ConicityEstimator {
     }
 }
 
+/// The conicity estimator: the configured filter on the configured
+/// contact model (`linear`: the paper's, one conicity per wheelset;
+/// `profile`: each wheelset's Δr(y), [`ProfileEstimator`]).
+///
+/// # Example
+/// ```
+/// use models_rail::estimator::{ConicityEstimator, EstimatorConfig, EstimatorSetup, TrackGeometry};
+/// use models_rail::simulator::{Scenario, Simulator};
+/// let mut scenario = Scenario::paper("tangent-1in40")?;
+/// scenario.duration_s = 0.2;
+/// let config = EstimatorConfig { track_geometry: TrackGeometry::Exact, ..Default::default() };
+/// let setup = EstimatorSetup::for_scenario(&scenario);
+/// let mut est = ConicityEstimator::new(&config, setup)?;
+/// for sample in Simulator::new(&scenario)?.skip(1) {
+///     let s = sample?;
+///     est.step_with_alignment(&s.measurement.to_array(), s.truth.alignment_m)?;
+/// }
+/// assert!(est.conicity()[0] > 0.0);
+/// # Ok::<(), models_rail::RailError>(())
+/// ```
+pub struct ConicityEstimator {
+    inner: Inner,
+}
+
+enum Inner {
+    Linear(Box<LinearEstimator>),
+    Profile(Box<ProfileParts>),
+}
+
+/// The profile estimator with what the common interface needs besides.
+struct ProfileParts {
+    estimator: ProfileEstimator,
+    config: EstimatorConfig,
+    record: Option<AlignmentRecord>,
+    half_wheelbase_m: f64,
+    b0_r0_m2: f64,
+    /// tanγe(3 mm) variances as a 2 × 2 matrix, for
+    /// [`ConicityEstimator::conicity_covariance`].
+    covariance: kalman::faer::Mat<f64>,
+}
+
+impl std::fmt::Debug for ConicityEstimator {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.inner {
+            Inner::Linear(e) => e.fmt(f),
+            Inner::Profile(p) => p.estimator.fmt(f),
+        }
+    }
+}
+
+/// The alignment at the wheelsets for bogie distance `distance_m` from the
+/// record (zero for `unknown` geometry).
+fn alignment_at(
+    record: Option<&AlignmentRecord>,
+    geometry: TrackGeometry,
+    distance_m: f64,
+    half_wheelbase_m: f64,
+) -> Result<[f64; 2]> {
+    match (record, geometry) {
+        (_, TrackGeometry::Unknown) => Ok([0.0, 0.0]),
+        (Some(rec), _) => rec.at_wheelsets(distance_m, half_wheelbase_m),
+        (None, g) => Err(RailError::invalid(
+            "track_geometry",
+            format!(
+                "`{}` track geometry needs a track-geometry record",
+                g.name()
+            ),
+        )),
+    }
+}
+
+impl ConicityEstimator {
+    /// Builds the configured estimator.
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`] for an invalid configuration or setup
+    /// (a missing record for `recorded` geometry, a missing conicity
+    /// function for Eq. 35, `unknown` geometry with profile contact, ...);
+    /// filter construction errors.
+    pub fn new(config: &EstimatorConfig, setup: EstimatorSetup) -> Result<Self> {
+        let inner = match config.contact {
+            ContactModel::Linear => Inner::Linear(Box::new(LinearEstimator::new(config, setup)?)),
+            ContactModel::Profile => {
+                let record = setup.alignment_record.clone();
+                let half_wheelbase_m = setup.vehicle.l_w_m;
+                let b0_r0_m2 = setup.vehicle.b0_m * setup.vehicle.r0_m;
+                let estimator = ProfileEstimator::new(config, setup)?;
+                let mut parts = ProfileParts {
+                    estimator,
+                    config: config.clone(),
+                    record,
+                    half_wheelbase_m,
+                    b0_r0_m2,
+                    covariance: kalman::faer::Mat::zeros(2, 2),
+                };
+                parts.update_covariance();
+                Inner::Profile(Box::new(parts))
+            }
+        };
+        Ok(Self { inner })
+    }
+
+    /// One step with the four sensors `[a_w1, a_w2, ω_b, a_b]` (NaN =
+    /// missing) at bogie distance `distance_m`, the alignment taken from
+    /// the record (zero for `unknown` geometry).
+    ///
+    /// # Errors
+    /// A distance outside the record; filter errors (the estimator is then
+    /// unchanged).
+    pub fn step(&mut self, y: &[f64; N_MEASUREMENTS], distance_m: f64) -> Result<StepEstimate> {
+        match &mut self.inner {
+            Inner::Linear(e) => e.step(y, distance_m),
+            Inner::Profile(p) => {
+                let u = alignment_at(
+                    p.record.as_ref(),
+                    p.config.track_geometry,
+                    distance_m,
+                    p.half_wheelbase_m,
+                )?;
+                p.step_with_alignment(y, u)
+            }
+        }
+    }
+
+    /// One step with the alignment at the two wheelsets at this sample
+    /// given explicitly (m; ignored for `unknown` geometry).
+    ///
+    /// The prediction from the previous sample to this one holds the input
+    /// at the mean of the two samples' alignments (the midpoint of the
+    /// interval): holding this sample's value would lead the rails by a
+    /// whole step, 7 cm at 250 km/h, a systematic error in the creep moment.
+    ///
+    /// # Errors
+    /// Filter errors (the estimator is then unchanged).
+    pub fn step_with_alignment(
+        &mut self,
+        y: &[f64; N_MEASUREMENTS],
+        alignment_m: [f64; 2],
+    ) -> Result<StepEstimate> {
+        match &mut self.inner {
+            Inner::Linear(e) => e.step_with_alignment(y, alignment_m),
+            Inner::Profile(p) => p.step_with_alignment(y, alignment_m),
+        }
+    }
+
+    /// The conicity estimate: λ with linear contact, tanγe(3 mm) with
+    /// profile contact.
+    pub fn conicity(&self) -> [f64; 2] {
+        match &self.inner {
+            Inner::Linear(e) => e.conicity(),
+            Inner::Profile(p) => {
+                let t = p.estimator.tan_gamma_e_3mm();
+                [t[0].value, t[1].value]
+            }
+        }
+    }
+
+    /// The state estimate (16 states of DESIGN.md §3, then the record-error
+    /// states for `recorded` geometry; with profile contact then the two
+    /// centring states).
+    pub fn state(&self) -> &[f64] {
+        match &self.inner {
+            Inner::Linear(e) => e.state(),
+            Inner::Profile(p) => p.estimator.state(),
+        }
+    }
+
+    /// Standard deviation of state `i`.
+    pub fn state_std(&self, i: usize) -> f64 {
+        self.state_covariance()[(i, i)].max(0.0).sqrt()
+    }
+
+    /// The state covariance.
+    pub fn state_covariance(&self) -> kalman::faer::MatRef<'_, f64> {
+        match &self.inner {
+            Inner::Linear(e) => e.state_covariance(),
+            Inner::Profile(p) => p.estimator.state_covariance(),
+        }
+    }
+
+    /// The covariance of the two conicities ([`conicity`](Self::conicity));
+    /// with profile contact diagonal, the tanγe(3 mm) variances.
+    pub fn conicity_covariance(&self) -> kalman::faer::MatRef<'_, f64> {
+        match &self.inner {
+            Inner::Linear(e) => e.conicity_covariance(),
+            Inner::Profile(p) => p.covariance.as_ref(),
+        }
+    }
+
+    /// Number of states.
+    pub fn state_dim(&self) -> usize {
+        match &self.inner {
+            Inner::Linear(e) => e.state_dim(),
+            Inner::Profile(p) => p.estimator.state_dim(),
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &EstimatorConfig {
+        match &self.inner {
+            Inner::Linear(e) => e.config(),
+            Inner::Profile(p) => &p.config,
+        }
+    }
+
+    /// Completed steps.
+    pub fn steps(&self) -> u64 {
+        match &self.inner {
+            Inner::Linear(e) => e.steps(),
+            Inner::Profile(p) => p.estimator.steps(),
+        }
+    }
+
+    /// The profile estimator, with profile contact (for its full report:
+    /// [`ProfileEstimator::wheelset`]).
+    pub fn profile(&self) -> Option<&ProfileEstimator> {
+        match &self.inner {
+            Inner::Linear(_) => None,
+            Inner::Profile(p) => Some(&p.estimator),
+        }
+    }
+}
+
+impl ProfileParts {
+    fn update_covariance(&mut self) {
+        let t = self.estimator.tan_gamma_e_3mm();
+        for (i, r) in t.iter().enumerate() {
+            self.covariance[(i, i)] = r.std * r.std;
+        }
+    }
+
+    fn step_with_alignment(
+        &mut self,
+        y: &[f64; N_MEASUREMENTS],
+        alignment_m: [f64; 2],
+    ) -> Result<StepEstimate> {
+        let s = self.estimator.step_with_alignment(y, alignment_m)?;
+        self.update_covariance();
+        let x = self.estimator.state();
+        let kappa = x[State::KAPPA.index()];
+        let value = [s.tan_gamma_e_3mm[0].value, s.tan_gamma_e_3mm[1].value];
+        let std = [s.tan_gamma_e_3mm[0].std, s.tan_gamma_e_3mm[1].std];
+        Ok(StepEstimate {
+            conicity: value,
+            conicity_std: std,
+            tan_gamma_e_3mm: value,
+            tan_gamma_e_3mm_std: std,
+            lateral_displacement_m: [x[State::YW1.index()], x[State::YW2.index()]],
+            curvature_per_m: kappa,
+            cant_rad: x[State::PHI.index()],
+            steering_reference_m: [
+                self.b0_r0_m2 * kappa / value[0],
+                self.b0_r0_m2 * kappa / value[1],
+            ],
+            conicity_held: [s.held; 2],
+            diverging_wheelset: s.diverging_wheelset,
+            report: s.report,
+        })
+    }
+}
+
 /// The diagonal of the initial state covariance.
-fn initial_variances(config: &EstimatorConfig, n: usize) -> Vec<f64> {
+pub(super) fn initial_variances(config: &EstimatorConfig, n: usize) -> Vec<f64> {
     match config.initial_covariance {
         InitialCovariance::Paper => vec![config.initial_state_variance; n],
         InitialCovariance::Physical => (0..n)
@@ -499,7 +745,7 @@ fn initial_variances(config: &EstimatorConfig, n: usize) -> Vec<f64> {
 }
 
 /// The state filter's Q per step from the configured spectral densities.
-fn process_noise_diagonal(config: &EstimatorConfig, dt: f64) -> Vec<f64> {
+pub(super) fn process_noise_diagonal(config: &EstimatorConfig, dt: f64) -> Vec<f64> {
     let q = &config.process_noise;
     State::ALL
         .iter()

@@ -1,0 +1,227 @@
+//! The settings of the profile estimator, the `[estimator.profile]` table.
+//!
+//! Every value is a decision recorded in docs/estimator.md ("Profiled
+//! contact"): the knot grid, the prior of Δr, the nuisance parameters and
+//! their tolerances, the centring prior and the start-up schedule.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{RailError, Result};
+
+/// Which contact model the estimator runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactModel {
+    /// Linear contact: one equivalent conicity λ per wheelset (the paper's
+    /// model; [`super::ConicityEstimator`]).
+    #[default]
+    Linear,
+    /// Profiled contact: each wheelset's rolling-radius difference Δr(y)
+    /// on knots, reported through EN 15302 as tanγe(ŷ), tanγe(3 mm) and Np
+    /// ([`super::ProfileEstimator`], through [`super::ConicityEstimator`]).
+    Profile,
+}
+
+impl ContactModel {
+    /// The name used in files and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            ContactModel::Linear => "linear",
+            ContactModel::Profile => "profile",
+        }
+    }
+}
+
+/// Half width of the knot grid of Δr (mm): Δr is estimated on ±8 mm and
+/// continues linearly beyond. It covers the flange root and the flange
+/// (contact there at 5–8 mm for standard gauge and back-to-back), which the
+/// leading wheelset reaches on ERRI-low track; with the grid ending at 6 mm
+/// flange impacts could not be represented and threw the filter off track.
+pub const KNOT_HALF_WIDTH_MM: f64 = 8.0;
+
+/// Knot spacing of Δr (mm). The grid is fixed (33 knots per wheelset): the
+/// fixed-size filter is compiled for it.
+pub const KNOT_STEP_MM: f64 = 0.5;
+
+/// Settings of the profile estimator (`[estimator.profile]`; every key
+/// optional).
+///
+/// ```
+/// use models_rail::estimator::ProfileSettings;
+/// let s: ProfileSettings = toml::from_str("creep_sd = 0.2\nsuspension_sd = 0.15")?;
+/// assert_eq!(s.creep_sd, 0.2);
+/// assert_eq!(s.smoothing_mm, 0.15);
+/// s.validate()?;
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProfileSettings {
+    /// Gaussian rounding of the kinks of the piecewise-linear Δr (mm).
+    pub smoothing_mm: f64,
+    /// Prior: standard deviation of the increment of Δr between
+    /// neighbouring knots on the tread, |y| ≤ `flange_from_mm` (mm).
+    pub increment_sd_mm: f64,
+    /// Prior: the same beyond `flange_from_mm`, where the flange makes Δr
+    /// rise steeply (mm).
+    pub flange_increment_sd_mm: f64,
+    /// Where the flange region of the prior begins (mm).
+    pub flange_from_mm: f64,
+    /// Prior: correlation of neighbouring increments on the same side.
+    pub increment_correlation: f64,
+    /// Prior: standard deviation of Δr at y = 0 (mm), unequal wheel radii.
+    pub centre_sd_mm: f64,
+    /// Relative 1σ of the creep coefficients (estimated as one scale μ).
+    pub creep_sd: f64,
+    /// Prior mean of the contact-angle ratio Δγ/Δr (rad/mm).
+    pub contact_angle_ratio_rad_per_mm: f64,
+    /// Its standard deviation (rad/mm).
+    pub contact_angle_ratio_sd: f64,
+    /// Relative 1σ of the suspension: the primary longitudinal and lateral
+    /// stiffness and the yaw damper are estimated with this prior; the
+    /// primary dampers and the secondary suspension are considered (their
+    /// uncertainty carried into the covariance, not estimated).
+    pub suspension_sd: f64,
+    /// Relative 1σ of the masses and inertias: the wheelset mass and yaw
+    /// inertia and the bogie mass are considered parameters.
+    pub mass_sd: f64,
+    /// Time constant of the low-pass centring states (s).
+    pub centring_time_s: f64,
+    /// Standard deviation of one step's centring pseudo-measurement (mm).
+    pub centring_sd_mm: f64,
+    /// All parameters held for this long at the start, while the states
+    /// converge (s).
+    pub hold_s: f64,
+    /// Measurement-noise factor when the parameters are released, decaying
+    /// to 1 with `release_time_s`: the first updates of Δr are damped while
+    /// the linearisation catches up with them.
+    pub release_damping: f64,
+    /// Time constant of that decay (s).
+    pub release_time_s: f64,
+    /// Innovation gate: a step whose NIS exceeds it has its measurement
+    /// noise scaled by NIS/gate and does not update the parameters (flange
+    /// impacts are outliers of this model).
+    pub innovation_gate: f64,
+    /// Track-loss recovery: a step whose NIS exceeds this resets the state
+    /// covariance to its prior and holds the parameters for `rehold_s`.
+    pub reset_nis: f64,
+    /// How long the parameters are held after a reset (s).
+    pub rehold_s: f64,
+    /// How often tanγe(3 mm) and its σ are recomputed for the per-row
+    /// outputs (s): an EN 15302 evaluation with its gradient costs about
+    /// a millisecond, 100 filter steps.
+    pub report_interval_s: f64,
+}
+
+impl Default for ProfileSettings {
+    fn default() -> Self {
+        Self {
+            smoothing_mm: 0.15,
+            increment_sd_mm: 0.3,
+            flange_increment_sd_mm: 5.0,
+            flange_from_mm: 5.0,
+            increment_correlation: 0.5,
+            centre_sd_mm: 0.1,
+            creep_sd: 0.3,
+            contact_angle_ratio_rad_per_mm: 0.083,
+            contact_angle_ratio_sd: 0.04,
+            suspension_sd: 0.1,
+            mass_sd: 0.03,
+            centring_time_s: 1.0,
+            centring_sd_mm: 3.0,
+            hold_s: 2.0,
+            release_damping: 300.0,
+            release_time_s: 1.0,
+            innovation_gate: 30.0,
+            reset_nis: 200.0,
+            rehold_s: 1.0,
+            report_interval_s: 0.1,
+        }
+    }
+}
+
+impl ProfileSettings {
+    /// Checks every value.
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`] naming the field
+    /// (`estimator.profile.…`).
+    pub fn validate(&self) -> Result<()> {
+        let check = |name: &str, v: f64, ok: bool, what: &str| {
+            if v.is_finite() && ok {
+                Ok(())
+            } else {
+                Err(RailError::invalid(
+                    format!("estimator.profile.{name}"),
+                    format!("must be {what}, got {v}"),
+                ))
+            }
+        };
+        let positive = |name: &str, v: f64| check(name, v, v > 0.0, "positive and finite");
+        let non_negative = |name: &str, v: f64| check(name, v, v >= 0.0, "non-negative and finite");
+        check(
+            "smoothing_mm",
+            self.smoothing_mm,
+            self.smoothing_mm >= 0.0 && self.smoothing_mm <= 0.5 * KNOT_STEP_MM,
+            "between 0 and half the knot spacing (0.25 mm)",
+        )?;
+        positive("increment_sd_mm", self.increment_sd_mm)?;
+        positive("flange_increment_sd_mm", self.flange_increment_sd_mm)?;
+        non_negative("flange_from_mm", self.flange_from_mm)?;
+        check(
+            "increment_correlation",
+            self.increment_correlation,
+            self.increment_correlation > -1.0 && self.increment_correlation < 1.0,
+            "in (−1, 1)",
+        )?;
+        positive("centre_sd_mm", self.centre_sd_mm)?;
+        check(
+            "creep_sd",
+            self.creep_sd,
+            self.creep_sd > 0.0 && self.creep_sd <= 1.0,
+            "in (0, 1]",
+        )?;
+        non_negative(
+            "contact_angle_ratio_rad_per_mm",
+            self.contact_angle_ratio_rad_per_mm,
+        )?;
+        positive("contact_angle_ratio_sd", self.contact_angle_ratio_sd)?;
+        check(
+            "suspension_sd",
+            self.suspension_sd,
+            self.suspension_sd > 0.0 && self.suspension_sd <= 1.0,
+            "in (0, 1]",
+        )?;
+        check(
+            "mass_sd",
+            self.mass_sd,
+            self.mass_sd > 0.0 && self.mass_sd <= 1.0,
+            "in (0, 1]",
+        )?;
+        positive("centring_time_s", self.centring_time_s)?;
+        positive("centring_sd_mm", self.centring_sd_mm)?;
+        non_negative("hold_s", self.hold_s)?;
+        check(
+            "release_damping",
+            self.release_damping,
+            self.release_damping >= 1.0,
+            "at least 1",
+        )?;
+        positive("release_time_s", self.release_time_s)?;
+        check(
+            "innovation_gate",
+            self.innovation_gate,
+            self.innovation_gate > 0.0,
+            "positive (a NIS)",
+        )?;
+        check(
+            "reset_nis",
+            self.reset_nis,
+            self.reset_nis >= self.innovation_gate,
+            "at least innovation_gate",
+        )?;
+        non_negative("rehold_s", self.rehold_s)?;
+        positive("report_interval_s", self.report_interval_s)?;
+        Ok(())
+    }
+}

@@ -1,0 +1,630 @@
+//! The estimator for profiled (real, worn) wheels: each wheelset's
+//! rolling-radius difference Δr(y) on 33 knots over ±8 mm, the creep
+//! scale, the contact-angle ratio and three suspension scales estimated
+//! jointly with the 16 vehicle states by the fixed-size static-joint EKF;
+//! the other suspension elements and the masses considered
+//! (docs/estimator.md, "Profiled contact").
+//!
+//! # The schedule of one run
+//!
+//! 1. For `hold_s` every parameter is held while the states converge from
+//!    their prior (a Δr learnt from unconverged states is learnt wrong).
+//! 2. Then the estimated parameters are released, with the sensors'
+//!    measurement noise multiplied by `release_damping`, decaying to 1 with
+//!    time constant `release_time_s`: the first corrections of 66 knots at
+//!    once would otherwise outrun the linearisation.
+//! 3. Every step: a NIS above `innovation_gate` is an outlier of this model
+//!    (a flange impact, a sensor glitch): the state is corrected with the
+//!    noise scaled by NIS/gate and the parameters are not.
+//! 4. A NIS above `reset_nis` is a loss of track: the state covariance is
+//!    reset to its prior (cross-covariances with the parameters cleared)
+//!    and the parameters are held for `rehold_s`.
+//!
+//! Two centring states, each wheelset's displacement relative to the rails
+//! low-passed with `centring_time_s`, are measured as zero with
+//! `centring_sd_mm`: a weak prior that a wheelset runs about its rolling
+//! centre on average. It anchors the one direction the sensors cannot see
+//! (the vehicle and Δr shifted sideways together).
+
+use faer::Mat;
+use kalman::small::SmallStaticJointEkf;
+use kalman::{JointEkfConfig, NisMonitor, NisWindowConfig, StepReport, diag};
+
+use super::config::{EstimatorConfig, TrackGeometry};
+use super::discrete::DiscreteModel;
+use super::model::{AlignmentModel, N_MEASUREMENTS, alignment_error_index};
+use super::profile_config::{KNOT_HALF_WIDTH_MM, KNOT_STEP_MM, ProfileSettings};
+use super::profile_functional::{
+    CURVE_AMPLITUDES_MM, ConicityJacobian, Reported, curve_index, np_weights,
+};
+use super::profile_model::{KnotGrid, ProfileConicityModel, ProfileLayout};
+use super::profile_prior::{CONSIDERED_NUISANCE, ESTIMATED_NUISANCE, nuisance_order, prior};
+use super::run::{EstimatorSetup, initial_variances, process_noise_diagonal};
+use crate::vehicle::State;
+use crate::{RailError, Result};
+
+/// Parameters: 33 knots per wheelset, 5 estimated and 9 considered
+/// nuisance parameters.
+const P: usize = 80;
+/// Measurement rows: the four sensors and the two centring rows.
+const MM: usize = N_MEASUREMENTS + 2;
+/// States with recorded track geometry: 16, two record errors, two
+/// centring states.
+const N_RECORDED: usize = 20;
+/// States with exact track geometry: 16 and two centring states.
+const N_EXACT: usize = 18;
+
+type Model = DiscreteModel<ProfileConicityModel>;
+type RecordedFilter = SmallStaticJointEkf<f64, Model, N_RECORDED, P, { N_RECORDED + P }, MM>;
+type ExactFilter = SmallStaticJointEkf<f64, Model, N_EXACT, P, { N_EXACT + P }, MM>;
+
+/// The fixed-size filter for the track geometry at hand.
+#[derive(Debug)]
+enum Filter {
+    Recorded(Box<RecordedFilter>),
+    Exact(Box<ExactFilter>),
+}
+
+macro_rules! with_filter {
+    ($self:expr, $f:ident => $e:expr) => {
+        match $self {
+            Filter::Recorded($f) => $e,
+            Filter::Exact($f) => $e,
+        }
+    };
+}
+
+/// Bins of the visited-displacement histogram (0.1 mm over 0–12 mm).
+const HISTOGRAM_BINS: usize = 120;
+const HISTOGRAM_BIN_MM: f64 = 0.1;
+
+/// Where the wheelset went: a histogram of its estimated displacement
+/// relative to the rails (after the hold), for the visited amplitudes.
+#[derive(Debug, Clone)]
+struct Visited {
+    counts: [u64; HISTOGRAM_BINS],
+    sum_sq_mm2: f64,
+    n: u64,
+    n_inside: u64,
+}
+
+impl Visited {
+    fn new() -> Self {
+        Self {
+            counts: [0; HISTOGRAM_BINS],
+            sum_sq_mm2: 0.0,
+            n: 0,
+            n_inside: 0,
+        }
+    }
+
+    fn push(&mut self, y_mm: f64) {
+        if !y_mm.is_finite() {
+            return;
+        }
+        let bin = ((y_mm.abs() / HISTOGRAM_BIN_MM) as usize).min(HISTOGRAM_BINS - 1);
+        self.counts[bin] += 1;
+        self.n += 1;
+        // The RMS of the displacements inside the histogram only: a lost
+        // track (estimates metres off) must not make the typical amplitude.
+        if bin < HISTOGRAM_BINS - 1 {
+            self.sum_sq_mm2 += y_mm * y_mm;
+            self.n_inside += 1;
+        }
+    }
+
+    /// `[√2 · RMS, 99.5th percentile of |y|]` (mm): the amplitude of a
+    /// sinusoid with the motion's RMS (over |y| < 11.9 mm), and the
+    /// largest excursions (12 mm meaning: beyond the histogram).
+    fn amplitudes_mm(&self) -> [f64; 2] {
+        if self.n == 0 {
+            return [f64::NAN; 2];
+        }
+        let rms = (self.sum_sq_mm2 / self.n_inside.max(1) as f64).sqrt();
+        let target = (0.995 * self.n as f64).ceil() as u64;
+        let mut acc = 0;
+        let mut hi = HISTOGRAM_BINS as f64 * HISTOGRAM_BIN_MM;
+        for (b, &c) in self.counts.iter().enumerate() {
+            acc += c;
+            if acc >= target {
+                hi = (b + 1) as f64 * HISTOGRAM_BIN_MM;
+                break;
+            }
+        }
+        [std::f64::consts::SQRT_2 * rms, hi]
+    }
+}
+
+/// What the profile estimator reports for one wheelset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WheelsetProfile {
+    /// tanγe(3 mm) (EN 15302 kinematic) of the estimated Δr.
+    pub tan_gamma_e_3mm: Reported,
+    /// Np = (tanγe(4 mm) − tanγe(2 mm)) / 2 mm, 1/mm.
+    pub np_per_mm: Reported,
+    /// `[lo, hi]` of the visited amplitudes (mm): √2 × RMS of the
+    /// estimated displacement relative to the rails, and its 99.5th
+    /// percentile.
+    pub visited_amplitude_mm: [f64; 2],
+    /// tanγe at [`CURVE_AMPLITUDES_MM`] (1.0–6.0 mm).
+    pub conicity_function: Vec<(f64, Reported)>,
+    /// `(y_mm, Δr_mm, std_mm)` at the knots within ±6 mm.
+    pub delta_r: Vec<(f64, f64, f64)>,
+}
+
+/// One step's results of the profile estimator (the per-row outputs; the
+/// EN 15302 values are refreshed every `report_interval_s`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProfileStep {
+    /// tanγe(3 mm) of each wheelset, as last refreshed.
+    pub tan_gamma_e_3mm: [Reported; 2],
+    /// Whether the parameters were held this step (start-up hold, or after
+    /// a track-loss reset).
+    pub held: bool,
+    /// Whether the track-loss recovery reset the state this step.
+    pub reset: bool,
+    /// Per-wheelset windowed NIS divergence flags of the axle-box
+    /// accelerometers.
+    pub diverging_wheelset: [bool; 2],
+    /// The filter's diagnostics.
+    pub report: StepReport<f64>,
+}
+
+/// The profile estimator.
+///
+/// # Example
+/// ```
+/// use models_rail::estimator::{EstimatorConfig, EstimatorSetup, ProfileEstimator, TrackGeometry};
+/// use models_rail::simulator::{Scenario, Simulator};
+/// let mut scenario = Scenario::paper("tangent-1in40")?;
+/// scenario.duration_s = 0.05;
+/// let config = EstimatorConfig { track_geometry: TrackGeometry::Exact, ..Default::default() };
+/// let mut est = ProfileEstimator::new(&config, EstimatorSetup::for_scenario(&scenario))?;
+/// for sample in Simulator::new(&scenario)?.skip(1) {
+///     let s = sample?;
+///     est.step_with_alignment(&s.measurement.to_array(), s.truth.alignment_m)?;
+/// }
+/// // Still holding its prior, a cone of 0.15.
+/// let w = est.wheelset(0)?;
+/// assert!((w.tan_gamma_e_3mm.value - 0.15).abs() < 1e-3);
+/// # Ok::<(), models_rail::RailError>(())
+/// ```
+#[derive(Debug)]
+pub struct ProfileEstimator {
+    settings: ProfileSettings,
+    layout: ProfileLayout,
+    filter: Filter,
+    n: usize,
+    dt: f64,
+    geometry: TrackGeometry,
+    /// The sensors' and centring rows' noise variances.
+    r_base: [f64; MM],
+    r_now: Mat<f64>,
+    /// The state prior, for the track-loss reset.
+    p_x0: Mat<f64>,
+    estimated: [bool; P],
+    frozen_all: [bool; P],
+    frozen_considered: [bool; P],
+    held: bool,
+    rehold_until_s: f64,
+    previous_alignment_m: Option<[f64; 2]>,
+    wheelset_monitors: Option<[NisMonitor; 2]>,
+    visited: [Visited; 2],
+    report_every: u64,
+    last: [Reported; 2],
+    resets: u64,
+    gated: u64,
+    steps: u64,
+}
+
+/// The state covariance of the prior, n × n.
+fn state_prior(config: &EstimatorConfig, alignment: AlignmentModel, n: usize) -> Vec<f64> {
+    let mut p0 = initial_variances(config, n);
+    if let AlignmentModel::RecordedWithError { sigma_m, .. } = alignment {
+        for i in 0..2 {
+            p0[alignment_error_index(i)] = sigma_m * sigma_m;
+        }
+    }
+    // The centring states (the last two): a 1 mm prior.
+    for v in p0.iter_mut().skip(n - 2) {
+        *v = 1e-6;
+    }
+    p0
+}
+
+impl ProfileEstimator {
+    /// Builds the estimator from the configuration (its `[estimator.profile]`
+    /// settings, sensor and process noise, initial conicity as the prior
+    /// cone) and the setup.
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`] for invalid settings, for `unknown`
+    /// track geometry (Δr acts on the displacement relative to the rails,
+    /// which needs the alignment) or a missing record for `recorded`.
+    pub fn new(config: &EstimatorConfig, setup: EstimatorSetup) -> Result<Self> {
+        config.validate()?;
+        let settings = config.profile;
+        settings.validate()?;
+        let dt = setup.sample_period_s;
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(RailError::invalid(
+                "sample_period_s",
+                format!("must be positive, got {dt}"),
+            ));
+        }
+        let v = setup.speed_mps;
+        let alignment = match config.track_geometry {
+            TrackGeometry::Unknown => {
+                return Err(RailError::invalid(
+                    "estimator.track_geometry",
+                    "profile contact needs the track geometry (`recorded` or `exact`): Δr acts \
+                     on the displacement relative to the rails",
+                ));
+            }
+            TrackGeometry::Exact => AlignmentModel::Input,
+            TrackGeometry::Recorded => {
+                let rec = setup.alignment_record.as_ref().ok_or_else(|| {
+                    RailError::invalid(
+                        "estimator.track_geometry",
+                        "`recorded` track geometry needs a track-geometry record",
+                    )
+                })?;
+                let e = rec.error_model();
+                AlignmentModel::RecordedWithError {
+                    tau_s: e.correlation_length_m / v,
+                    sigma_m: e.sigma_m,
+                }
+            }
+        };
+        let grid = KnotGrid::uniform(KNOT_HALF_WIDTH_MM, KNOT_STEP_MM)?;
+        let layout = ProfileLayout::new(grid, nuisance_order())?
+            .with_free_centre_knot()
+            .with_smoothing(settings.smoothing_mm)?;
+        let model = ProfileConicityModel::new(&setup.vehicle, v, alignment, layout.clone())?
+            .with_centring_states(settings.centring_time_s)?;
+        let n = model.state_dim();
+        let model = DiscreteModel::new(model, config.discretisation);
+
+        let p0 = state_prior(config, alignment, n);
+        let mut q = process_noise_diagonal(config, dt);
+        if let AlignmentModel::RecordedWithError { tau_s, sigma_m } = alignment {
+            for _ in 0..2 {
+                q.push(sigma_m * sigma_m * (1.0 - (-2.0 * dt / tau_s).exp()));
+            }
+        }
+        q.resize(n, 0.0);
+        let (theta0, p_theta0) = prior(&layout, &settings, config.initial_conicity)?;
+        let (sa, sg) = (
+            config.sensor_noise.accel_mps2,
+            config.sensor_noise.gyro_radps,
+        );
+        let c = settings.centring_sd_mm * 1e-3;
+        let r_base = [sa * sa, sa * sa, sg * sg, sa * sa, c * c, c * c];
+        let p_x0 = diag(&p0);
+        let window = (config.nis_window > 0).then(|| NisWindowConfig::new(config.nis_window));
+        let mut jc = JointEkfConfig::new(
+            vec![0.0; n],
+            p_x0.clone(),
+            diag(&q),
+            diag(&r_base),
+            theta0,
+            p_theta0,
+            Mat::zeros(P, P),
+        );
+        jc.nis_window = window;
+        let gate = settings.innovation_gate;
+        let filter = match alignment {
+            AlignmentModel::RecordedWithError { .. } => Filter::Recorded(Box::new(
+                RecordedFilter::new(model, jc)?.with_innovation_gate(gate)?,
+            )),
+            _ => Filter::Exact(Box::new(
+                ExactFilter::new(model, jc)?.with_innovation_gate(gate)?,
+            )),
+        };
+        let mut estimated = [false; P];
+        let mut frozen_considered = [false; P];
+        for nu in ESTIMATED_NUISANCE {
+            if let Some(j) = layout.nuisance_param(nu) {
+                estimated[j] = true;
+            }
+        }
+        for e in estimated.iter_mut().take(2 * layout.free_knots()) {
+            *e = true;
+        }
+        for nu in CONSIDERED_NUISANCE {
+            if let Some(j) = layout.nuisance_param(nu) {
+                frozen_considered[j] = true;
+            }
+        }
+        let report_every = ((settings.report_interval_s / dt).round() as u64).max(1);
+        let mut est = Self {
+            settings,
+            layout,
+            filter,
+            n,
+            dt,
+            geometry: config.track_geometry,
+            r_base,
+            r_now: diag(&r_base),
+            p_x0,
+            estimated,
+            frozen_all: [true; P],
+            frozen_considered,
+            held: true,
+            rehold_until_s: 0.0,
+            previous_alignment_m: None,
+            wheelset_monitors: match window {
+                Some(w) => Some([NisMonitor::new(w)?, NisMonitor::new(w)?]),
+                None => None,
+            },
+            visited: [Visited::new(), Visited::new()],
+            report_every,
+            last: [Reported::NAN; 2],
+            resets: 0,
+            gated: 0,
+            steps: 0,
+        };
+        let frozen = est.frozen_all;
+        with_filter!(&mut est.filter, f => f.set_frozen_params(&frozen))?;
+        est.refresh()?;
+        Ok(est)
+    }
+
+    /// One step with the four sensors `[a_w1, a_w2, ω_b, a_b]` (NaN =
+    /// missing) and the alignment at the two wheelsets at this sample (m).
+    /// The prediction holds the alignment at the mean of the previous and
+    /// this sample's, as [`ConicityEstimator`](super::ConicityEstimator).
+    ///
+    /// # Errors
+    /// Filter errors; the estimator is then unchanged except for its
+    /// schedule clock.
+    pub fn step_with_alignment(
+        &mut self,
+        y: &[f64; N_MEASUREMENTS],
+        alignment_m: [f64; 2],
+    ) -> Result<ProfileStep> {
+        let prev = self.previous_alignment_m.unwrap_or(alignment_m);
+        let u = [
+            0.5 * (prev[0] + alignment_m[0]),
+            0.5 * (prev[1] + alignment_m[1]),
+        ];
+        let t = (self.steps + 1) as f64 * self.dt;
+        let s = &self.settings;
+
+        // The schedule: release after the hold, re-release after a reset.
+        let mut held = self.held;
+        if held && t >= s.hold_s && (self.rehold_until_s == 0.0 || t >= self.rehold_until_s) {
+            held = false;
+        }
+        if held != self.held {
+            let frozen = if held {
+                self.frozen_all
+            } else {
+                self.frozen_considered
+            };
+            with_filter!(&mut self.filter, f => f.set_frozen_params(&frozen))?;
+            self.held = held;
+            if !held {
+                self.rehold_until_s = 0.0;
+            }
+        }
+        // The damped noise after the first release.
+        let mut scale = if t >= s.hold_s {
+            1.0 + (s.release_damping - 1.0) * (-(t - s.hold_s) / s.release_time_s).exp()
+        } else {
+            1.0
+        };
+        if scale < 1.0 + 1e-6 {
+            scale = 1.0;
+        }
+        if scale != 1.0 || self.r_now[(0, 0)] != self.r_base[0] {
+            for i in 0..N_MEASUREMENTS {
+                self.r_now[(i, i)] = self.r_base[i] * scale;
+            }
+            let r = self.r_now.as_ref();
+            with_filter!(&mut self.filter, f => f.set_measurement_noise(r))?;
+        }
+
+        let mut z = [0.0; MM];
+        z[..N_MEASUREMENTS].copy_from_slice(y);
+        let report = with_filter!(&mut self.filter, f => f.step(&u, self.dt, &z))?;
+        self.previous_alignment_m = Some(alignment_m);
+        self.steps += 1;
+        self.gated += u64::from(report.gated);
+
+        // Track-loss recovery.
+        let mut reset = false;
+        if t > s.hold_s + 1.0
+            && report.nis > s.reset_nis
+            && (self.rehold_until_s == 0.0 || t >= self.rehold_until_s)
+        {
+            let p = self.p_x0.as_ref();
+            with_filter!(&mut self.filter, f => f.reset_state_covariance(p))?;
+            let frozen = self.frozen_all;
+            with_filter!(&mut self.filter, f => f.set_frozen_params(&frozen))?;
+            self.held = true;
+            self.rehold_until_s = t + s.rehold_s;
+            self.resets += 1;
+            reset = true;
+        }
+
+        if t >= s.hold_s {
+            let rel = self.relative_displacement_m(u);
+            for (v, r) in self.visited.iter_mut().zip(rel) {
+                v.push(r * 1e3);
+            }
+        }
+        let diverging_wheelset = self.update_wheelset_monitors();
+        if self.steps.is_multiple_of(self.report_every) {
+            self.refresh()?;
+        }
+        Ok(ProfileStep {
+            tan_gamma_e_3mm: self.last,
+            held: self.held,
+            reset,
+            diverging_wheelset,
+            report,
+        })
+    }
+
+    /// The estimated displacement of each wheelset relative to the rails,
+    /// `y_wi − y_irr,i` with the record error removed (m).
+    fn relative_displacement_m(&self, u: [f64; 2]) -> [f64; 2] {
+        let x = self.state();
+        let mut rel = [x[State::YW1.index()] - u[0], x[State::YW2.index()] - u[1]];
+        if self.geometry == TrackGeometry::Recorded {
+            for (i, r) in rel.iter_mut().enumerate() {
+                *r -= x[alignment_error_index(i)];
+            }
+        }
+        rel
+    }
+
+    fn update_wheelset_monitors(&mut self) -> [bool; 2] {
+        let Some(monitors) = &mut self.wheelset_monitors else {
+            return [false; 2];
+        };
+        let (d, s) = with_filter!(&self.filter, f => (
+            [f.last_innovation()[0], f.last_innovation()[1]],
+            [f.last_innovation_covariance()[(0, 0)], f.last_innovation_covariance()[(1, 1)]],
+        ));
+        let mut flags = [false; 2];
+        for (i, mon) in monitors.iter_mut().enumerate() {
+            let (z, dof) = if d[i].is_finite() && s[i] > 0.0 {
+                (d[i] * d[i] / s[i], 1)
+            } else {
+                (0.0, 0)
+            };
+            flags[i] = mon.push(z, dof).diverging();
+        }
+        flags
+    }
+
+    /// Recomputes tanγe(3 mm) of both wheelsets.
+    fn refresh(&mut self) -> Result<()> {
+        let i3 = curve_index(3.0).unwrap_or(4);
+        let mut last = [Reported::NAN; 2];
+        for (i, l) in last.iter_mut().enumerate() {
+            let (jac, cov) = self.jacobian(i, &[CURVE_AMPLITUDES_MM[i3]])?;
+            *l = jac.at(0, &cov);
+        }
+        self.last = last;
+        Ok(())
+    }
+
+    /// The conicity Jacobian of wheelset `i` at `amplitudes_mm`, and its
+    /// knots' covariance.
+    fn jacobian(
+        &self,
+        i: usize,
+        amplitudes_mm: &[f64],
+    ) -> Result<(ConicityJacobian, impl Fn(usize, usize) -> f64 + '_)> {
+        let theta = self.params();
+        let knots = self.layout.knots_mm(theta, i);
+        let jac = ConicityJacobian::compute(self.layout.grid(), &knots, amplitudes_mm)?;
+        let pt = self.param_covariance();
+        let layout = &self.layout;
+        let cov = move |k: usize, l: usize| match (layout.knot_param(i, k), layout.knot_param(i, l))
+        {
+            (Some(a), Some(b)) => pt[(a, b)],
+            _ => 0.0,
+        };
+        Ok((jac, cov))
+    }
+
+    /// Everything reported for wheelset `i` (0 leading, 1 trailing) from the
+    /// current estimate: tanγe(3 mm), Np, the conicity function over
+    /// 1–6 mm and Δr over ±6 mm with standard deviations, and the visited
+    /// amplitudes.
+    ///
+    /// # Errors
+    /// `i` not 0 or 1.
+    pub fn wheelset(&self, i: usize) -> Result<WheelsetProfile> {
+        if i > 1 {
+            return Err(RailError::invalid("wheelset", format!("0 or 1, got {i}")));
+        }
+        let (jac, cov) = self.jacobian(i, &CURVE_AMPLITUDES_MM)?;
+        let i3 = curve_index(3.0).unwrap_or(4);
+        let conicity_function = CURVE_AMPLITUDES_MM
+            .iter()
+            .enumerate()
+            .map(|(a, &amp)| (amp, jac.at(a, &cov)))
+            .collect();
+        let theta = self.params();
+        let knots = self.layout.knots_mm(theta, i);
+        let grid = self.layout.grid();
+        let delta_r = (0..grid.len())
+            .filter(|&k| grid.y_mm(k).abs() <= 6.0 + 1e-9)
+            .map(|k| (grid.y_mm(k), knots[k], cov(k, k).max(0.0).sqrt()))
+            .collect();
+        Ok(WheelsetProfile {
+            tan_gamma_e_3mm: jac.at(i3, &cov),
+            np_per_mm: jac.combine(&np_weights(), &cov),
+            visited_amplitude_mm: self.visited[i].amplitudes_mm(),
+            conicity_function,
+            delta_r,
+        })
+    }
+
+    /// tanγe(3 mm) of both wheelsets as last refreshed.
+    pub fn tan_gamma_e_3mm(&self) -> [Reported; 2] {
+        self.last
+    }
+
+    /// The state estimate (16 states, the record errors with recorded
+    /// geometry, the two centring states).
+    pub fn state(&self) -> &[f64] {
+        with_filter!(&self.filter, f => f.state())
+    }
+
+    /// The state covariance.
+    pub fn state_covariance(&self) -> faer::MatRef<'_, f64> {
+        with_filter!(&self.filter, f => f.state_covariance())
+    }
+
+    /// The parameters θ: the knots (mm) of wheelset 1, of wheelset 2, then
+    /// the nuisance parameters ([`nuisance_order`]).
+    pub fn params(&self) -> &[f64] {
+        with_filter!(&self.filter, f => f.params())
+    }
+
+    /// Their covariance.
+    pub fn param_covariance(&self) -> faer::MatRef<'_, f64> {
+        with_filter!(&self.filter, f => f.param_covariance())
+    }
+
+    /// The parameter layout.
+    pub fn layout(&self) -> &ProfileLayout {
+        &self.layout
+    }
+
+    /// Number of states.
+    pub fn state_dim(&self) -> usize {
+        self.n
+    }
+
+    /// Completed steps.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Track-loss resets so far.
+    pub fn resets(&self) -> u64 {
+        self.resets
+    }
+
+    /// Gated steps so far.
+    pub fn gated_steps(&self) -> u64 {
+        self.gated
+    }
+
+    /// Whether the parameters are held now.
+    pub fn held(&self) -> bool {
+        self.held
+    }
+
+    /// The estimated parameters (`true`) among θ; the rest are considered.
+    pub fn estimated_params(&self) -> &[bool] {
+        &self.estimated
+    }
+}
