@@ -15,8 +15,46 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for seed in if seeds.is_empty() { vec![301] } else { seeds } {
         let scenario = case.scenario(seed, std::path::Path::new(ANNEX_E_DIR))?;
         let run = SimulatedRun::simulate(&scenario)?;
-        let out = run_service(&run, &EstimatorConfig::default(), 1000)?;
+        if std::env::var_os("SERVICE_TRUTH").is_some() {
+            for i in 0..2 {
+                let rel: Vec<f64> = run
+                    .samples
+                    .iter()
+                    .map(|s| (s.truth.state[4 * i + 1] - s.truth.alignment_m[i]) * 1e3)
+                    .collect();
+                let max = rel.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+                let over = |l: f64| rel.iter().filter(|v| v.abs() > l).count();
+                let first = run
+                    .samples
+                    .iter()
+                    .zip(&rel)
+                    .find(|(_, v)| v.abs() > 6.0)
+                    .map(|(s, _)| s.time_s);
+                println!(
+                    "  truth w{}: max |y_rel| {max:.2} mm, samples > 5/6/7 mm: {}/{}/{}, first > 6 mm at {first:?} s",
+                    i + 1,
+                    over(5.0),
+                    over(6.0),
+                    over(7.0)
+                );
+            }
+        }
+        let mut config = EstimatorConfig::default();
+        // Research knob: `SERVICE_PROFILE="reset_nis = 1e9"` (TOML keys of
+        // [estimator.profile]).
+        if let Ok(text) = std::env::var("SERVICE_PROFILE") {
+            config.profile = toml::from_str(&text.replace(',', "\n"))?;
+        }
+        let out = run_service(&run, &config, 1000)?;
         let m = &out.metrics;
+        if std::env::var_os("SERVICE_HISTORY").is_some() {
+            for p in out.series.iter().step_by(20) {
+                println!(
+                    "  t {:5.1} s: {:.4} ± {:.4} / {:.4} ± {:.4}",
+                    p.time_s, p.tan_gamma_e_3mm[0], p.std[0], p.tan_gamma_e_3mm[1], p.std[1]
+                );
+            }
+        }
         let mut line = format!("{name} seed {seed}:");
         for (i, w) in m.wheelsets.iter().enumerate() {
             line += &format!(
