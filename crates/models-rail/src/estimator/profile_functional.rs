@@ -31,6 +31,10 @@ use crate::{RailError, Result};
 /// equilibrium may reach past the grid.
 const EXTENSION_MM: f64 = 3.0;
 
+/// Below this tanγe is taken as "no kinematic oscillation" (the wheelset
+/// is not restored over that amplitude), reported as NaN.
+const MIN_TAN_GAMMA_E: f64 = 1e-4;
+
 /// Central-difference step on the knots (mm).
 const KNOT_STEP_FD_MM: f64 = 1e-3;
 
@@ -135,6 +139,16 @@ impl ConicityJacobian {
                         Ok(()) => one[0],
                         Err(_) => f64::NAN,
                     };
+                }
+            }
+            // tanγe = π²/J² is 0 (J infinite) where the estimated Δr does
+            // not restore the wheelset over the amplitude (a flat stretch
+            // at the turning point): no kinematic oscillation, so no
+            // conicity, and its gradient is 0 too. Reported as not
+            // determined (NaN), not as a confident 0 ± 0.
+            for o in out.iter_mut() {
+                if o.is_nan() || *o <= MIN_TAN_GAMMA_E {
+                    *o = f64::NAN;
                 }
             }
             Ok(())
@@ -301,6 +315,34 @@ mod tests {
             (t1 - predicted).abs() < 1e-3 * (t1 - j.values[i3]).abs().max(1e-9) + 1e-7,
             "{t1} vs {predicted}"
         );
+    }
+
+    #[test]
+    fn no_restoring_force_is_not_a_conicity_of_zero() {
+        // Δr rising to ±2 mm, falling back to zero at ±3 mm and zero
+        // beyond: the wheelset is not restored past 3 mm, so an oscillation
+        // of 3 mm amplitude has a turning point where Δr vanishes (J
+        // infinite); tanγe is not determined there, not 0 ± 0.
+        let g = grid();
+        let knots: Vec<f64> = (0..g.len())
+            .map(|k| {
+                let y = g.y_mm(k);
+                let a = y.abs();
+                let v = if a <= 2.0 {
+                    0.4 * a
+                } else {
+                    (0.8 * (3.0 - a)).max(0.0)
+                };
+                v * y.signum()
+            })
+            .collect();
+        let j = ConicityJacobian::compute(&g, &knots, &[1.0, 3.0]).unwrap();
+        let small = j.at(0, |_, _| 0.0);
+        assert!((small.value - 0.2).abs() < 1e-6, "{small:?}");
+        // Not a confident number: either no value, or no finite σ (the
+        // neighbouring functions have no oscillation at all).
+        let large = j.at(1, |k, l| if k == l { 0.01 } else { 0.0 });
+        assert!(large.value.is_nan() || !large.std.is_finite(), "{large:?}");
     }
 
     #[test]
