@@ -455,8 +455,11 @@ impl ProfileEstimator {
             }
         }
         let diverging_wheelset = self.update_wheelset_monitors();
-        if self.steps.is_multiple_of(self.report_every) {
-            self.refresh()?;
+        // The step is done; a refresh that cannot evaluate EN 15302 (a
+        // diverged, non-finite Δr) reports the conicity as not determined
+        // rather than failing a step that has already been taken.
+        if self.steps.is_multiple_of(self.report_every) && self.refresh().is_err() {
+            self.last = [Reported::NAN; 2];
         }
         Ok(ProfileStep {
             tan_gamma_e_3mm: self.last,
