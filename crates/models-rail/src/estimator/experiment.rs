@@ -171,6 +171,23 @@ pub struct SimulatedRun {
 }
 
 impl SimulatedRun {
+    /// The run's track-geometry record as the estimator configured by
+    /// `config` uses it (smoothed as configured), for `recorded` geometry;
+    /// `None` otherwise.
+    ///
+    /// # Errors
+    /// Record errors (too few points for the smoother, non-finite values).
+    pub fn alignment_record(&self, config: &EstimatorConfig) -> Result<Option<AlignmentRecord>> {
+        match config.track_geometry {
+            TrackGeometry::Recorded => {
+                let s: Vec<f64> = self.record.iter().map(|r| r.distance_m).collect();
+                let a: Vec<f64> = self.record.iter().map(|r| r.alignment_m).collect();
+                Ok(Some(AlignmentRecord::for_config(&s, &a, config)?))
+            }
+            _ => Ok(None),
+        }
+    }
+
     /// Simulates `scenario`.
     ///
     /// # Errors
@@ -228,14 +245,7 @@ pub fn run_on(
 ) -> Result<RunOutput> {
     let scenario = &run.scenario;
     let decimation = decimation.max(1);
-    let record = match config.track_geometry {
-        TrackGeometry::Recorded => {
-            let s: Vec<f64> = run.record.iter().map(|r| r.distance_m).collect();
-            let a: Vec<f64> = run.record.iter().map(|r| r.alignment_m).collect();
-            Some(AlignmentRecord::for_config(&s, &a, config)?)
-        }
-        _ => None,
-    };
+    let record = run.alignment_record(config)?;
     let setup = EstimatorSetup {
         conicity_function: nominal.map(|(f, _)| f.clone()),
         alignment_record: record.clone(),

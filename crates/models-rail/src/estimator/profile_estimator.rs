@@ -39,7 +39,9 @@ use super::profile_functional::{
 };
 use super::profile_model::{KnotGrid, ProfileConicityModel, ProfileLayout};
 use super::profile_prior::{CONSIDERED_NUISANCE, ESTIMATED_NUISANCE, nuisance_order, prior};
-use super::run::{EstimatorSetup, initial_variances, process_noise_diagonal};
+use super::run::{
+    EstimatorSetup, initial_variances, process_noise_diagonal, push_wheelset_innovations,
+};
 use crate::vehicle::State;
 use crate::{RailError, Result};
 
@@ -491,16 +493,7 @@ impl ProfileEstimator {
             [f.last_innovation()[0], f.last_innovation()[1]],
             [f.last_innovation_covariance()[(0, 0)], f.last_innovation_covariance()[(1, 1)]],
         ));
-        let mut flags = [false; 2];
-        for (i, mon) in monitors.iter_mut().enumerate() {
-            let (z, dof) = if d[i].is_finite() && s[i] > 0.0 {
-                (d[i] * d[i] / s[i], 1)
-            } else {
-                (0.0, 0)
-            };
-            flags[i] = mon.push(z, dof).diverging();
-        }
-        flags
+        push_wheelset_innovations(monitors, d, s)
     }
 
     /// Recomputes tanγe(3 mm) of both wheelsets.

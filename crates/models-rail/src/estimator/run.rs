@@ -391,17 +391,7 @@ impl LinearEstimator {
         if d.len() < 2 || s.nrows() < 2 {
             return [false; 2];
         }
-        let mut flags = [false; 2];
-        for (i, mon) in monitors.iter_mut().enumerate() {
-            // A missing sample (NaN) adds nothing to the window.
-            let (z, dof) = if d[i].is_finite() && s[(i, i)] > 0.0 {
-                (d[i] * d[i] / s[(i, i)], 1)
-            } else {
-                (0.0, 0)
-            };
-            flags[i] = mon.push(z, dof).diverging();
-        }
-        flags
+        push_wheelset_innovations(monitors, [d[0], d[1]], [s[(0, 0)], s[(1, 1)]])
     }
 
     fn current(&self, report: StepReport<f64>, diverging_wheelset: [bool; 2]) -> StepEstimate {
@@ -722,6 +712,26 @@ impl ProfileParts {
             report: s.report,
         })
     }
+}
+
+/// Pushes each axle-box accelerometer's normalised innovation `d_i²/S_ii`
+/// into its wheelset's NIS window; returns the divergence flags. A missing
+/// sample (NaN) adds nothing to the window.
+pub(super) fn push_wheelset_innovations(
+    monitors: &mut [NisMonitor; 2],
+    d: [f64; 2],
+    s_diag: [f64; 2],
+) -> [bool; 2] {
+    let mut flags = [false; 2];
+    for (i, mon) in monitors.iter_mut().enumerate() {
+        let (z, dof) = if d[i].is_finite() && s_diag[i] > 0.0 {
+            (d[i] * d[i] / s_diag[i], 1)
+        } else {
+            (0.0, 0)
+        };
+        flags[i] = mon.push(z, dof).diverging();
+    }
+    flags
 }
 
 /// The diagonal of the initial state covariance.

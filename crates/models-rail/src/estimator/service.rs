@@ -13,7 +13,6 @@ use super::experiment::{RunFailure, SimulatedRun};
 use super::profile_config::ContactModel;
 use super::profile_estimator::WheelsetProfile;
 use super::run::{ConicityEstimator, EstimatorSetup};
-use super::track_input::AlignmentRecord;
 use crate::simulator::Scenario;
 use crate::{RailError, Result};
 
@@ -140,14 +139,7 @@ pub fn run_service(
             .map(|&a| f.tan_gamma_e_mm(a))
             .collect();
     }
-    let record = match config.track_geometry {
-        TrackGeometry::Recorded => {
-            let s: Vec<f64> = run.record.iter().map(|r| r.distance_m).collect();
-            let a: Vec<f64> = run.record.iter().map(|r| r.alignment_m).collect();
-            Some(AlignmentRecord::for_config(&s, &a, &config)?)
-        }
-        _ => None,
-    };
+    let record = run.alignment_record(&config)?;
     let setup = EstimatorSetup {
         alignment_record: record.clone(),
         ..EstimatorSetup::for_scenario(scenario)
