@@ -47,6 +47,8 @@ pub struct CaseWheelset {
     pub within_tolerance: f64,
     /// Fraction whose 2σ covers the error.
     pub covered: f64,
+    /// The same without the structural part of σ.
+    pub covered_without_structural: f64,
     /// Fraction with Np within 0.01/mm.
     pub np_within: f64,
     /// Median and largest |relative error|.
@@ -71,6 +73,9 @@ pub struct CaseSummary {
     pub wheelsets: Vec<CaseWheelset>,
     /// Largest fraction of steps after 5 s with the NIS divergence flag on.
     pub max_diverging_fraction: f64,
+    /// Fraction of the seeds on which the flag was on for ≥ 10 % of the
+    /// steps after 5 s.
+    pub seeds_flagged_10_percent: f64,
     /// Seeds whose filter failed numerically or could not run.
     pub failed_seeds: Vec<u64>,
 }
@@ -142,6 +147,7 @@ pub fn summarise(runs: &[ServiceRun], duration_s: f64) -> Vec<CaseSummary> {
                         (x.estimate - x.truth).abs() <= case.tolerance(x.truth)
                     }),
                     covered: frac(&|x| x.covered),
+                    covered_without_structural: frac(&|x| x.covered_without_structural),
                     np_within: frac(&|x| x.np_within),
                     median_abs_error: median(w.iter().map(|x| x.relative_error.abs()).collect()),
                     max_abs_error: w.iter().map(|x| x.relative_error.abs()).fold(
@@ -168,6 +174,11 @@ pub fn summarise(runs: &[ServiceRun], duration_s: f64) -> Vec<CaseSummary> {
                 .iter()
                 .map(|m| m.diverging_fraction_after_5s)
                 .fold(0.0, f64::max),
+            seeds_flagged_10_percent: ok
+                .iter()
+                .filter(|m| m.diverging_fraction_after_5s >= 0.1)
+                .count() as f64
+                / ok.len().max(1) as f64,
             failed_seeds,
         });
     }
@@ -186,14 +197,14 @@ pub fn markdown(cases: &[CaseSummary], seeds: &[u64]) -> String {
         seeds.len()
     ));
     s.push_str(
-        "| case | wheelset | truth tanγe(3 mm) | within band | 2σ covers | Np within 0.01 | \
-         median / max abs. error | median σ | median time to 8 % (s) | max NIS flag after 5 s | failed seeds |\n\
+        "| case | wheelset | truth tanγe(3 mm) | within band | 2σ covers (without the structural term) | Np within 0.01 | \
+         median / max abs. error | median σ | median time to 8 % (s) | max NIS flag after 5 s (seeds ≥ 10 %) | failed seeds |\n\
          |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for c in cases {
         for w in &c.wheelsets {
             s.push_str(&format!(
-                "| {} | {} | {:.4} (Np {:+.4}/mm) | {:.0} % ({}) | {:.0} % | {:.0} % | {:.1} / {:.1} % | {:.1} % | {:.1} | {:.1} % | {} |\n",
+                "| {} | {} | {:.4} (Np {:+.4}/mm) | {:.0} % ({}) | {:.0} % ({:.0} %) | {:.0} % | {:.1} / {:.1} % | {:.1} % | {:.1} | {:.1} % ({:.0} %) | {} |\n",
                 c.case,
                 w.wheelset,
                 w.truth,
@@ -201,12 +212,14 @@ pub fn markdown(cases: &[CaseSummary], seeds: &[u64]) -> String {
                 w.within_tolerance * 100.0,
                 c.tolerance,
                 w.covered * 100.0,
+                w.covered_without_structural * 100.0,
                 w.np_within * 100.0,
                 w.median_abs_error * 100.0,
                 w.max_abs_error * 100.0,
                 w.median_relative_std * 100.0,
                 w.median_time_to_8_percent_s,
                 c.max_diverging_fraction * 100.0,
+                c.seeds_flagged_10_percent * 100.0,
                 if c.failed_seeds.is_empty() {
                     "–".to_owned()
                 } else {

@@ -286,6 +286,12 @@ enum Op {
 /// let report = f.step(&[0.0], 1.0, &[1e6])?;
 /// assert!(report.gated);
 /// assert_eq!(f.params(), &before[..]);
+/// // Told that a large innovation is information, the gated step teaches
+/// // θ too, by a bounded amount.
+/// f.set_gate_holds_parameters(false);
+/// let report = f.step(&[0.0], 1.0, &[1e6])?;
+/// assert!(report.gated);
+/// assert_ne!(f.params(), &before[..]);
 /// # Ok::<(), kalman::KalmanError>(())
 /// ```
 #[derive(Debug)]
@@ -302,6 +308,7 @@ pub struct SmallStaticJointEkf<
     covariance_update: CovarianceUpdate,
     bounds: Option<Bounds<T>>,
     gate: Option<f64>,
+    gate_holds_parameters: bool,
     frozen: [bool; P],
     any_frozen: bool,
     all_frozen: bool,
@@ -415,6 +422,7 @@ where
             covariance_update: config.covariance_update,
             bounds: config.bounds,
             gate: None,
+            gate_holds_parameters: true,
             frozen: [false; P],
             any_frozen: false,
             all_frozen: false,
@@ -739,6 +747,7 @@ where
             any_frozen,
             all_frozen,
             gate,
+            gate_holds_parameters,
             covariance_update,
             bounds,
             z,
@@ -856,7 +865,8 @@ where
         ws.factor(ma, step)?;
         let (nis, log_det_s) = ws.nis_and_log_det(ma);
 
-        // The gate: R scaled by NIS/gate, the parameters held.
+        // The gate: R scaled by NIS/gate, the parameters held (unless told
+        // to learn from the bounded correction too).
         let gated = match *gate {
             Some(limit) if nis > T::lit(limit) => {
                 let c = nis / T::lit(limit);
@@ -875,7 +885,7 @@ where
         };
 
         // Everything fallible is done. K = U S⁻¹.
-        let hold_all = gated || *all_frozen;
+        let hold_all = (gated && *gate_holds_parameters) || *all_frozen;
         let kaf = ws.ka.as_flattened_mut();
         let ubf = ws.ub.as_flattened_mut();
         gain::<K, T, Z, MM>(ma, &ws.l, &ws.ld, &ws.inv_pivot, kaf, ubf);
@@ -1285,6 +1295,20 @@ impl<T: Scalar, M, const N: usize, const P: usize, const Z: usize, const MM: usi
     /// The innovation gate, if one is set.
     pub fn innovation_gate(&self) -> Option<f64> {
         self.gate
+    }
+
+    /// Whether a gated step holds the parameters (the default, `true`) or
+    /// updates them too, with the same R scaled by NIS/gate. Holding is
+    /// right for outliers (a sensor glitch must not teach θ); updating is
+    /// right where a large innovation is information about θ that the
+    /// model does not have yet (a region of a parameterised function
+    /// visited for the first time), and the correction stays bounded as
+    /// [`with_innovation_gate`](Self::with_innovation_gate) shows, for the
+    /// parameters as for the state.
+    ///
+    /// The type's example shows both.
+    pub fn set_gate_holds_parameters(&mut self, holds: bool) {
+        self.gate_holds_parameters = holds;
     }
 
     /// Replaces the state covariance: `P_xx = p_x`, `P_xθ = 0`; the

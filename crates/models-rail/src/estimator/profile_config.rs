@@ -67,6 +67,26 @@ pub struct ProfileSettings {
     pub flange_increment_sd_mm: f64,
     /// Where the flange region of the prior begins (mm).
     pub flange_from_mm: f64,
+    /// Prior mean: where the flange rises (mm from the rolling centre).
+    /// Beyond it the prior mean of Δr leaves the cone and climbs at
+    /// `flange_slope`, as every wheel's does at its flange. 6.0 mm: the
+    /// flange of S1002 on 60E1 at gauge 1435 and back-to-back 1360 meets
+    /// the rail gauge corner at 6.2–6.3 mm of lateral displacement
+    /// (`conicity geometry`), and the EN 15302 Annex E test functions
+    /// put their flange at the same place. A wider gauge or a thinner
+    /// (worn) flange moves it outwards: set it from the measured gauge
+    /// and flange thickness, half of the change of the flangeway
+    /// clearance.
+    pub flange_root_mm: f64,
+    /// Prior mean: the slope of Δr beyond `flange_root_mm` (mm per mm);
+    /// 0 (the default) keeps the cone. The flange of S1002 raises Δr by
+    /// 5–12 mm within the first 0.5–1 mm of flange contact, so 8 is the
+    /// physical choice where the flange position is known; on research
+    /// seeds 301–303 of the service cases it did not keep more runs on
+    /// track than the cone (the runs that lose track do so at the flange
+    /// root jump, 4.7–5.4 mm, inside the tread prior), so it is not the
+    /// default.
+    pub flange_slope: f64,
     /// Prior: correlation of neighbouring increments on the same side.
     pub increment_correlation: f64,
     /// Prior: standard deviation of Δr at y = 0 (mm), unequal wheel radii.
@@ -102,11 +122,30 @@ pub struct ProfileSettings {
     /// noise scaled by NIS/gate and does not update the parameters (flange
     /// impacts are outliers of this model).
     pub innovation_gate: f64,
+    /// Whether a gated step holds the parameters (`true`, the default) or
+    /// teaches them too, with the same scaled noise (`false`). On a run
+    /// without sensor faults the gated steps are those where the wheelset
+    /// reaches a part of Δr the knots do not know yet (the flange root),
+    /// so teaching looked like the cure for runs that lose track there;
+    /// on research seeds 301–303 of the service cases it was not (as
+    /// many runs lost track, slightly larger errors), and holding is what
+    /// recorded data with sensor glitches needs.
+    pub gate_holds_parameters: bool,
     /// Track-loss recovery: a step whose NIS exceeds this resets the state
-    /// covariance to its prior and holds the parameters for `rehold_s`.
+    /// covariance to the tracking filter's (taken at the first release)
+    /// and holds the parameters for `rehold_s`.
     pub reset_nis: f64,
     /// How long the parameters are held after a reset (s).
     pub rehold_s: f64,
+    /// Relative 1σ of the structural error of the reported conicity (a
+    /// fraction; `profile_functional::ConicityJacobian::with_structural_sd`):
+    /// added to the filter's and the representation's parts of σ. 2 %: the
+    /// remaining error of the runs where nothing else was wrong (the
+    /// filter's σ 0.4–1 %, errors of 0.5–2.5 % on S1002/60E1 and the
+    /// nominal and uncertain vehicle, up to 7 % on E5) on research seeds
+    /// 301–303, and the independent prototype's finding (DESIGN.md §3).
+    /// docs/results.md reports the coverage with and without it.
+    pub structural_sd: f64,
     /// How often tanγe(3 mm) and its σ are recomputed for the per-row
     /// outputs (s): an EN 15302 evaluation with its gradient costs about
     /// a millisecond, 100 filter steps.
@@ -120,6 +159,8 @@ impl Default for ProfileSettings {
             increment_sd_mm: 0.3,
             flange_increment_sd_mm: 5.0,
             flange_from_mm: 5.0,
+            flange_root_mm: 6.0,
+            flange_slope: 0.0,
             increment_correlation: 0.5,
             centre_sd_mm: 0.1,
             creep_sd: 0.3,
@@ -133,8 +174,10 @@ impl Default for ProfileSettings {
             release_damping: 300.0,
             release_time_s: 1.0,
             innovation_gate: 30.0,
+            gate_holds_parameters: true,
             reset_nis: 200.0,
             rehold_s: 1.0,
+            structural_sd: 0.02,
             report_interval_s: 0.1,
         }
     }
@@ -168,6 +211,8 @@ impl ProfileSettings {
         positive("increment_sd_mm", self.increment_sd_mm)?;
         positive("flange_increment_sd_mm", self.flange_increment_sd_mm)?;
         non_negative("flange_from_mm", self.flange_from_mm)?;
+        positive("flange_root_mm", self.flange_root_mm)?;
+        non_negative("flange_slope", self.flange_slope)?;
         check(
             "increment_correlation",
             self.increment_correlation,
@@ -221,6 +266,12 @@ impl ProfileSettings {
             "at least innovation_gate",
         )?;
         non_negative("rehold_s", self.rehold_s)?;
+        check(
+            "structural_sd",
+            self.structural_sd,
+            (0.0..1.0).contains(&self.structural_sd),
+            "a fraction in [0, 1)",
+        )?;
         positive("report_interval_s", self.report_interval_s)?;
         Ok(())
     }

@@ -17,8 +17,9 @@
 //!    (a flange impact, a sensor glitch): the state is corrected with the
 //!    noise scaled by NIS/gate and the parameters are not.
 //! 4. A NIS above `reset_nis` is a loss of track: the state covariance is
-//!    reset to its prior (cross-covariances with the parameters cleared)
-//!    and the parameters are held for `rehold_s`.
+//!    reset to the tracking filter's, as it was when the parameters were
+//!    first released (cross-covariances with the parameters cleared), and
+//!    the parameters are held for `rehold_s`.
 //!
 //! Two centring states, each wheelset's displacement relative to the rails
 //! low-passed with `centring_time_s`, are measured as zero with
@@ -202,8 +203,11 @@ pub struct ProfileEstimator {
     /// The sensors' and centring rows' noise variances.
     r_base: [f64; MM],
     r_now: Mat<f64>,
-    /// The state prior, for the track-loss reset.
-    p_x0: Mat<f64>,
+    /// The state covariance of the tracking filter, taken when the
+    /// parameters are first released (the states have converged, the
+    /// parameters not yet moved): what the track-loss reset restores.
+    p_x_tracking: Mat<f64>,
+    tracking_taken: bool,
     estimated: [bool; P],
     frozen_all: [bool; P],
     frozen_considered: [bool; P],
@@ -306,7 +310,7 @@ impl ProfileEstimator {
         let window = (config.nis_window > 0).then(|| NisWindowConfig::new(config.nis_window));
         let mut jc = JointEkfConfig::new(
             vec![0.0; n],
-            p_x0.clone(),
+            p_x0,
             diag(&q),
             diag(&r_base),
             theta0,
@@ -315,7 +319,7 @@ impl ProfileEstimator {
         );
         jc.nis_window = window;
         let gate = settings.innovation_gate;
-        let filter = match alignment {
+        let mut filter = match alignment {
             AlignmentModel::RecordedWithError { .. } => Filter::Recorded(Box::new(
                 RecordedFilter::new(model, jc)?.with_innovation_gate(gate)?,
             )),
@@ -323,6 +327,7 @@ impl ProfileEstimator {
                 ExactFilter::new(model, jc)?.with_innovation_gate(gate)?,
             )),
         };
+        with_filter!(&mut filter, f => f.set_gate_holds_parameters(settings.gate_holds_parameters));
         let mut estimated = [false; P];
         let mut frozen_considered = [false; P];
         for nu in ESTIMATED_NUISANCE {
@@ -348,7 +353,8 @@ impl ProfileEstimator {
             geometry: config.track_geometry,
             r_base,
             r_now: diag(&r_base),
-            p_x0,
+            p_x_tracking: Mat::zeros(n, n),
+            tracking_taken: false,
             estimated,
             frozen_all: [true; P],
             frozen_considered,
@@ -408,6 +414,11 @@ impl ProfileEstimator {
             self.held = held;
             if !held {
                 self.rehold_until_s = 0.0;
+                if !self.tracking_taken {
+                    let p = &mut self.p_x_tracking;
+                    with_filter!(&self.filter, f => p.copy_from(f.state_covariance()));
+                    self.tracking_taken = true;
+                }
             }
         }
         // The damped noise after the first release.
@@ -436,11 +447,17 @@ impl ProfileEstimator {
 
         // Track-loss recovery.
         let mut reset = false;
-        if t > s.hold_s + 1.0
+        if self.tracking_taken
+            && t > s.hold_s + 1.0
             && report.nis > s.reset_nis
             && (self.rehold_until_s == 0.0 || t >= self.rehold_until_s)
         {
-            let p = self.p_x0.as_ref();
+            // The tracking covariance, not the prior: the prior's 5 mm and
+            // 0.05 m/s let the first corrections after a reset throw the
+            // state tens of millimetres off (seen on research seed 304: a
+            // reset at −5 mm, −34 mm 0.4 s later), and the reset that was
+            // to recover the track lost it.
+            let p = self.p_x_tracking.as_ref();
             with_filter!(&mut self.filter, f => f.reset_state_covariance(p))?;
             let frozen = self.frozen_all;
             with_filter!(&mut self.filter, f => f.set_frozen_params(&frozen))?;
@@ -517,7 +534,8 @@ impl ProfileEstimator {
     ) -> Result<(ConicityJacobian, impl Fn(usize, usize) -> f64 + '_)> {
         let theta = self.params();
         let knots = self.layout.knots_mm(theta, i);
-        let jac = ConicityJacobian::compute(self.layout.grid(), &knots, amplitudes_mm)?;
+        let jac = ConicityJacobian::compute(self.layout.grid(), &knots, amplitudes_mm)?
+            .with_structural_sd(self.settings.structural_sd);
         let pt = self.param_covariance();
         let layout = &self.layout;
         let cov = move |k: usize, l: usize| match (layout.knot_param(i, k), layout.knot_param(i, l))
@@ -622,5 +640,50 @@ impl ProfileEstimator {
     /// The estimated parameters (`true`) among θ; the rest are considered.
     pub fn estimated_params(&self) -> &[bool] {
         &self.estimated
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::simulator::{Scenario, Simulator};
+
+    #[test]
+    fn a_track_loss_reset_restores_the_tracking_covariance_not_the_prior() {
+        let mut scenario = Scenario::paper("tangent-1in40").unwrap();
+        scenario.duration_s = 3.6;
+        let config = EstimatorConfig {
+            track_geometry: TrackGeometry::Exact,
+            ..Default::default()
+        };
+        let mut est =
+            ProfileEstimator::new(&config, EstimatorSetup::for_scenario(&scenario)).unwrap();
+        let prior_var = est.state_covariance()[(1, 1)];
+        let mut resets = Vec::new();
+        for sample in Simulator::new(&scenario).unwrap().skip(1) {
+            let s = sample.unwrap();
+            let mut y = s.measurement.to_array();
+            // A sensor glitch at 3.5 s (after the hold and the first
+            // second of release): far beyond reset_nis.
+            if (s.time_s - 3.5).abs() < 1e-9 {
+                y[0] += 1e3;
+            }
+            let step = est.step_with_alignment(&y, s.truth.alignment_m).unwrap();
+            if step.reset {
+                resets.push((s.time_s, est.state_covariance()[(1, 1)]));
+            }
+        }
+        assert_eq!(resets.len(), 1, "{resets:?}");
+        let (t, var) = resets[0];
+        assert!((t - 3.5).abs() < 1e-9, "{resets:?}");
+        // The tracking filter knows the wheelset's displacement to a
+        // fraction of a millimetre; the prior's 5 mm is what threw the
+        // state off after a reset.
+        assert!(
+            var < 1e-2 * prior_var,
+            "{var} against the prior's {prior_var}"
+        );
+        assert!(var > 0.0);
+        assert_eq!(est.resets(), 1);
     }
 }

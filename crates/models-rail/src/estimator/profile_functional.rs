@@ -41,17 +41,21 @@ const KNOT_STEP_FD_MM: f64 = 1e-3;
 /// The amplitudes of the reported conicity function (mm): 1.0, 1.5, … 6.0.
 pub const CURVE_AMPLITUDES_MM: [f64; 11] = [1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0, 5.5, 6.0];
 
-/// A reported value with its standard deviation and the two parts of it.
+/// A reported value with its standard deviation and the three parts of
+/// it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reported {
     /// The value.
     pub value: f64,
-    /// Its standard deviation, `√(filter² + representation²)`.
+    /// Its standard deviation, `√(filter² + representation² + structural²)`.
     pub std: f64,
     /// The filter's part.
     pub std_filter: f64,
     /// The representation's part.
     pub std_representation: f64,
+    /// The structural part: the model's relative error
+    /// ([`ConicityJacobian::with_structural_sd`]) times the value.
+    pub std_structural: f64,
 }
 
 impl Reported {
@@ -62,6 +66,7 @@ impl Reported {
         std: f64::NAN,
         std_filter: f64::NAN,
         std_representation: f64::NAN,
+        std_structural: f64::NAN,
     };
 }
 
@@ -116,6 +121,9 @@ pub struct ConicityJacobian {
     gradients: Vec<Vec<f64>>,
     /// Second differences of the knots (0 at the ends), mm.
     second_differences_mm: Vec<f64>,
+    /// Relative 1σ of the structural error (fully correlated over the
+    /// amplitudes).
+    structural_sd: f64,
 }
 
 impl ConicityJacobian {
@@ -177,7 +185,35 @@ impl ConicityJacobian {
             values,
             gradients,
             second_differences_mm,
+            structural_sd: 0.0,
         })
+    }
+
+    /// The same with a structural error of relative 1σ `sd` (a fraction):
+    /// what the model gets wrong about the vehicle, not the knots (creep
+    /// forces that vary with the contact position, the contact-angle force
+    /// as one ratio, the flange misfit of one wheelset reaching the other
+    /// through the bogie). It is taken as a scale error common to every
+    /// amplitude, so a combination `Σ w_a tanγe_a` carries
+    /// `sd · |Σ w_a tanγe_a|`: tanγe(ŷ) its own value, Np the same
+    /// fraction of Np (a scale error of the function scales its slope).
+    ///
+    /// ```
+    /// use models_rail::estimator::profile_functional::ConicityJacobian;
+    /// use models_rail::estimator::profile_model::KnotGrid;
+    /// let grid = KnotGrid::uniform(8.0, 0.5)?;
+    /// // A cone of conicity 0.2: Δr = 0.4 y.
+    /// let knots: Vec<f64> = (0..grid.len()).map(|k| 0.4 * grid.y_mm(k)).collect();
+    /// let j = ConicityJacobian::compute(&grid, &knots, &[3.0])?.with_structural_sd(0.02);
+    /// let r = j.at(0, |_, _| 0.0);
+    /// assert!((r.value - 0.2).abs() < 1e-3);
+    /// assert!((r.std_structural - 0.02 * r.value).abs() < 1e-12);
+    /// assert!((r.std - r.std_structural).abs() < 1e-9);
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
+    pub fn with_structural_sd(mut self, sd: f64) -> Self {
+        self.structural_sd = sd;
+        self
     }
 
     /// The amplitudes (mm).
@@ -219,11 +255,13 @@ impl ConicityJacobian {
             .sum();
         let std_filter = var_filter.max(0.0).sqrt();
         let std_representation = var_rep.sqrt();
+        let std_structural = self.structural_sd * value.abs();
         Reported {
             value,
-            std: (var_filter.max(0.0) + var_rep).sqrt(),
+            std: (var_filter.max(0.0) + var_rep + std_structural * std_structural).sqrt(),
             std_filter,
             std_representation,
+            std_structural,
         }
     }
 
@@ -276,6 +314,41 @@ mod tests {
         assert!(r.std_filter > 0.0);
         let np = j.combine(&np_weights(), |_, _| 0.0);
         assert!(np.value.abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_structural_scale_error_scales_np_as_it_scales_the_function() {
+        // Scale the knots of a convex Δr by (1 + s): tanγe(ŷ) and Np both
+        // scale by (1 + s) (tanγe is linear in a scale of Δr), so a
+        // relative structural σ s must give Np the σ s·|Np|.
+        let g = grid();
+        let knots: Vec<f64> = (0..g.len())
+            .map(|k| {
+                let y = g.y_mm(k);
+                0.3 * y + 0.01 * y * y * y
+            })
+            .collect();
+        let s = 0.02;
+        let j = ConicityJacobian::compute(&g, &knots, &CURVE_AMPLITUDES_MM)
+            .unwrap()
+            .with_structural_sd(s);
+        let scaled: Vec<f64> = knots.iter().map(|c| c * (1.0 + s)).collect();
+        let js = ConicityJacobian::compute(&g, &scaled, &CURVE_AMPLITUDES_MM).unwrap();
+        let np = j.combine(&np_weights(), |_, _| 0.0);
+        let np_scaled = js.combine(&np_weights(), |_, _| 0.0);
+        assert!(np.value.abs() > 0.01, "{np:?}");
+        let shift = (np_scaled.value - np.value).abs();
+        assert!(
+            (np.std_structural - shift).abs() < 1e-3 * shift,
+            "{np:?} vs {shift}"
+        );
+        let i3 = curve_index(3.0).unwrap();
+        let (r, rs) = (j.at(i3, |_, _| 0.0), js.at(i3, |_, _| 0.0));
+        let shift = (rs.value - r.value).abs();
+        assert!(
+            (r.std_structural - shift).abs() < 1e-3 * shift,
+            "{r:?} vs {shift}"
+        );
     }
 
     #[test]

@@ -72,7 +72,8 @@ pub fn nuisance_order() -> Vec<Nuisance> {
 }
 
 /// The prior mean and covariance of θ for `layout`: each wheelset a cone of
-/// conicity `initial_conicity[i]` (`Δr = 2 λ y`), the nominal vehicle, the
+/// conicity `initial_conicity[i]` (`Δr = 2 λ y`) up to the flange root and
+/// rising at `flange_slope` beyond it, the nominal vehicle, the
 /// covariance of the module docs and of `settings`.
 ///
 /// # Errors
@@ -91,6 +92,12 @@ pub fn nuisance_order() -> Vec<Nuisance> {
 /// // The knot variance grows outwards from the centre.
 /// let var = |k: usize| { let j = layout.knot_param(0, k).unwrap(); p[(j, j)] };
 /// assert!(var(16) < var(20) && var(20) < var(24));
+/// // A flange rising at 8 mm/mm beyond 6 mm: at y = ±7 mm (knots 30, 2)
+/// // the cone's ±2.1 mm and 8 mm more.
+/// let flanged = ProfileSettings { flange_slope: 8.0, flange_root_mm: 6.0, ..Default::default() };
+/// let (theta, _) = prior(&layout, &flanged, [0.15, 0.15])?;
+/// assert!((theta[layout.knot_param(0, 30).unwrap()] - 10.1).abs() < 1e-12);
+/// assert!((theta[layout.knot_param(1, 2).unwrap()] + 10.1).abs() < 1e-12);
 /// # Ok::<(), models_rail::RailError>(())
 /// ```
 pub fn prior(
@@ -149,7 +156,10 @@ pub fn prior(
             let Some(ja) = layout.knot_param(i, ka) else {
                 continue;
             };
-            theta[ja] = 2.0 * lambda * grid.y_mm(ka);
+            let y = grid.y_mm(ka);
+            // The cone, and the flange beyond its root.
+            let flange = settings.flange_slope * (y.abs() - settings.flange_root_mm).max(0.0);
+            theta[ja] = 2.0 * lambda * y + flange.copysign(y);
             for kb in 0..nk {
                 if let Some(jb) = layout.knot_param(i, kb) {
                     cov[(ja, jb)] = ck[(ka, kb)] + centre_var;

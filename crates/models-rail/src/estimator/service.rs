@@ -33,12 +33,15 @@ pub struct WheelsetMetrics {
     pub truth_np_per_mm: f64,
     /// Final tanγe(3 mm) estimate.
     pub estimate: f64,
-    /// Its reported standard deviation (filter and representation).
+    /// Its reported standard deviation (filter, representation and
+    /// structural parts).
     pub std: f64,
     /// The filter's part of it.
     pub std_filter: f64,
     /// The representation's part.
     pub std_representation: f64,
+    /// The structural part (`structural_sd` of the estimate).
+    pub std_structural: f64,
     /// Final Np estimate (1/mm) and its σ.
     pub np_per_mm: f64,
     /// σ of Np.
@@ -49,6 +52,9 @@ pub struct WheelsetMetrics {
     pub within_tolerance: bool,
     /// |error| ≤ 2σ.
     pub covered: bool,
+    /// |error| ≤ 2σ without the structural part (the coverage the
+    /// structural term was added for, reported beside it).
+    pub covered_without_structural: bool,
     /// |Np error| ≤ 0.01/mm.
     pub np_within: bool,
     /// Time after which tanγe(3 mm) stays within 8 % of the truth (s).
@@ -208,11 +214,13 @@ pub fn run_service(
             std: t.std,
             std_filter: t.std_filter,
             std_representation: t.std_representation,
+            std_structural: t.std_structural,
             np_per_mm: p.np_per_mm.value,
             np_std: p.np_per_mm.std,
             relative_error: err / truth[i],
             within_tolerance: err.abs() <= tolerance(truth[i]),
             covered: err.abs() <= 2.0 * t.std,
+            covered_without_structural: err.abs() <= 2.0 * t.std_filter.hypot(t.std_representation),
             np_within: (p.np_per_mm.value - truth_np[i]).abs() <= NP_TOLERANCE_PER_MM,
             // Stays within from the first sample after the last excursion,
             // if it ends inside.
