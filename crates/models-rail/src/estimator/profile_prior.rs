@@ -5,8 +5,12 @@
 //! # The knot prior
 //!
 //! The increments of Δr between neighbouring knots, `d_j = c_{j+1} − c_j`,
-//! are a priori independent across the rolling centre and correlated
-//! (`ρ`) between neighbours on the same side, with standard deviation
+//! are a priori correlated (`ρ`) between neighbours on the same side and
+//! (`ρ_m`, `mirror_correlation`) with their mirror images across the
+//! rolling centre: the two wheels of a wheelset are turned to one profile
+//! and wear alike, so Δr is nearly odd about its centre, and that is what
+//! tells the filter where the centre is (the sensors cannot see the
+//! vehicle and Δr shifted sideways together). With standard deviation
 //! `σ_d` on the tread (|y| ≤ `flange_from_mm`) and the much wider
 //! `σ_flange` beyond, where the flange makes Δr rise by millimetres within
 //! a few millimetres of displacement. The knots are the increments summed
@@ -122,18 +126,27 @@ pub fn prior(
             settings.increment_sd_mm
         }
     };
+    // The correlation is a Kronecker product, so positive definite when
+    // both factors are: the two sides [[1, ρ_m], [ρ_m, 1]] times the
+    // tridiagonal neighbour correlation (1, ρ) along one side, an
+    // increment's position on its side being its distance from the centre.
+    let side_and_position = |a: usize| if a >= z { (1, a - z) } else { (0, z - 1 - a) };
     let mut cd = Mat::<f64>::zeros(nk - 1, nk - 1);
     for a in 0..nk - 1 {
         for b in 0..nk - 1 {
-            let same_side = (a < z) == (b < z);
-            let c = if a == b {
+            let (side_a, pos_a) = side_and_position(a);
+            let (side_b, pos_b) = side_and_position(b);
+            let sides = if side_a == side_b {
                 1.0
-            } else if same_side && a.abs_diff(b) == 1 {
-                settings.increment_correlation
             } else {
-                0.0
+                settings.mirror_correlation
             };
-            cd[(a, b)] = c * increment_sd(a) * increment_sd(b);
+            let along = match pos_a.abs_diff(pos_b) {
+                0 => 1.0,
+                1 => settings.increment_correlation,
+                _ => 0.0,
+            };
+            cd[(a, b)] = sides * along * increment_sd(a) * increment_sd(b);
         }
     }
     // L: knot k is the sum of the increments between the centre and k.
@@ -196,4 +209,70 @@ pub fn prior(
         cov[(j, j)] = sd * sd;
     }
     Ok((theta, cov))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimator::profile_model::KnotGrid;
+
+    fn layout() -> ProfileLayout {
+        ProfileLayout::new(KnotGrid::uniform(8.0, 0.5).unwrap(), nuisance_order())
+            .unwrap()
+            .with_free_centre_knot()
+    }
+
+    /// Prior variance of `Σ_k w_k c_k` over wheelset 0's knots.
+    fn variance(layout: &ProfileLayout, p: &Mat<f64>, w: &[(usize, f64)]) -> f64 {
+        let mut v = 0.0;
+        for &(ka, wa) in w {
+            for &(kb, wb) in w {
+                let (a, b) = (
+                    layout.knot_param(0, ka).unwrap(),
+                    layout.knot_param(0, kb).unwrap(),
+                );
+                v += wa * wb * p[(a, b)];
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn the_mirror_correlation_makes_an_even_part_unlikely_and_keeps_the_prior_positive_definite() {
+        let layout = layout();
+        let z = layout.grid().zero_index();
+        // A sideways shift δ of an odd Δr adds an even part
+        // c(y) + c(−y) − 2 c(0) (≈ δ·(Δr'(y) − Δr'(0)), the height of a
+        // jump that δ moves across y); the odd part c(y) − c(−y) is the
+        // conicity itself.
+        let even = |k: usize| [(z + k, 1.0), (z - k, 1.0), (z, -2.0)];
+        let odd = |k: usize| [(z + k, 1.0), (z - k, -1.0)];
+        let sides_apart = ProfileSettings {
+            mirror_correlation: 0.0,
+            ..Default::default()
+        };
+        let independent = prior(&layout, &sides_apart, [0.15; 2]).unwrap().1;
+        let mirrored = ProfileSettings {
+            mirror_correlation: 0.9,
+            ..Default::default()
+        };
+        let m = prior(&layout, &mirrored, [0.15; 2]).unwrap().1;
+        for k in [2, 6, 10] {
+            let (ve0, vo0) = (
+                variance(&layout, &independent, &even(k)),
+                variance(&layout, &independent, &odd(k)),
+            );
+            let (ve, vo) = (
+                variance(&layout, &m, &even(k)),
+                variance(&layout, &m, &odd(k)),
+            );
+            // Independent sides: even and odd parts equally likely.
+            assert!((ve0 - vo0).abs() < 1e-9 * vo0, "{ve0} {vo0}");
+            // ρ_m = 0.9: the even part's variance is (1 − ρ_m)/(1 + ρ_m)
+            // of the odd part's, a factor 19 smaller.
+            assert!((ve / vo - 0.1 / 1.9).abs() < 1e-9, "k {k}: {ve} {vo}");
+        }
+        // Positive definite: a Cholesky factor exists.
+        assert!(m.llt(faer::Side::Lower).is_ok());
+    }
 }
