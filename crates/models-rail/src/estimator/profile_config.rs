@@ -90,15 +90,17 @@ pub struct ProfileSettings {
     /// Prior: correlation of neighbouring increments on the same side.
     pub increment_correlation: f64,
     /// Prior: correlation of an increment with its mirror image across the
-    /// rolling centre (0 = the two sides independent). The two wheels of a
-    /// wheelset are turned to one profile and wear alike, so Δr is nearly
-    /// odd about the rolling centre; a sideways shift of the estimated Δr
-    /// (the direction the sensors cannot see) adds an even part, which
-    /// this makes (1 − ρ_m)/(1 + ρ_m) as likely in variance as the odd
-    /// part. 0.95: on research seeds 301–303 it kept S1002/60E1 1:30 and
-    /// E9 on track where independent sides lost it, and brought E9 from
-    /// −11 / −22 % to −3 / −7 % (0.8: −13 % on E9's trailing wheelset);
-    /// E9's one-sided jump is the asymmetry it must still allow.
+    /// rolling centre (0, the default: the two sides independent). The two
+    /// wheels of a wheelset are turned to one profile and wear alike, so
+    /// Δr is nearly odd about the rolling centre; a sideways shift of the
+    /// estimated Δr (the direction the sensors cannot see) adds an even
+    /// part, which this makes (1 − ρ_m)/(1 + ρ_m) as likely in variance as
+    /// the odd part. 0.95 kept S1002/60E1 1:30 and E9 on track on research
+    /// seeds 301–303 and brought E9 from −11 / −22 % to −3 / −7 %, but on
+    /// 304–305 and on the CI seeds 2001–2005 it made E5 (Δr(0) = 1 mm, an
+    /// equilibrium 1.9 mm off centre that the centring prior pulls back)
+    /// worse: E5's trailing wheelset within the band on 3 of 5 CI seeds
+    /// instead of 5. So it is not the default (docs/estimator.md).
     pub mirror_correlation: f64,
     /// Prior: standard deviation of Δr at y = 0 (mm), unequal wheel radii.
     pub centre_sd_mm: f64,
@@ -173,7 +175,7 @@ impl Default for ProfileSettings {
             flange_root_mm: 6.0,
             flange_slope: 0.0,
             increment_correlation: 0.5,
-            mirror_correlation: 0.95,
+            mirror_correlation: 0.0,
             centre_sd_mm: 0.1,
             creep_sd: 0.3,
             contact_angle_ratio_rad_per_mm: 0.083,

@@ -5,12 +5,13 @@
 //! # The knot prior
 //!
 //! The increments of Δr between neighbouring knots, `d_j = c_{j+1} − c_j`,
-//! are a priori correlated (`ρ`) between neighbours on the same side and
-//! (`ρ_m`, `mirror_correlation`) with their mirror images across the
-//! rolling centre: the two wheels of a wheelset are turned to one profile
-//! and wear alike, so Δr is nearly odd about its centre, and that is what
-//! tells the filter where the centre is (the sensors cannot see the
-//! vehicle and Δr shifted sideways together). With standard deviation
+//! are a priori correlated (`ρ`) between neighbours on the same side and,
+//! optionally (`ρ_m`, `mirror_correlation`, 0 by default), with their
+//! mirror images across the rolling centre: the two wheels of a wheelset
+//! are turned to one profile and wear alike, so Δr is nearly odd about its
+//! centre, which tells the filter where the centre is (the sensors cannot
+//! see the vehicle and Δr shifted sideways together). With standard
+//! deviation
 //! `σ_d` on the tread (|y| ≤ `flange_from_mm`) and the much wider
 //! `σ_flange` beyond, where the flange makes Δr rise by millimetres within
 //! a few millimetres of displacement. The knots are the increments summed
