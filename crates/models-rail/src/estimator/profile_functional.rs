@@ -301,6 +301,16 @@ mod tests {
         KnotGrid::uniform(8.0, 0.5).unwrap()
     }
 
+    /// A convex Δr (conicity rising with amplitude): Δr = 0.3 y + 0.01 y³.
+    fn convex_knots(g: &KnotGrid) -> Vec<f64> {
+        (0..g.len())
+            .map(|k| {
+                let y = g.y_mm(k);
+                0.3 * y + 0.01 * y * y * y
+            })
+            .collect()
+    }
+
     #[test]
     fn a_cone_has_flat_conicity_and_zero_representation_error() {
         let g = grid();
@@ -322,12 +332,7 @@ mod tests {
         // scale by (1 + s) (tanγe is linear in a scale of Δr), so a
         // relative structural σ s must give Np the σ s·|Np|.
         let g = grid();
-        let knots: Vec<f64> = (0..g.len())
-            .map(|k| {
-                let y = g.y_mm(k);
-                0.3 * y + 0.01 * y * y * y
-            })
-            .collect();
+        let knots = convex_knots(&g);
         let s = 0.02;
         let j = ConicityJacobian::compute(&g, &knots, &CURVE_AMPLITUDES_MM)
             .unwrap()
@@ -353,14 +358,8 @@ mod tests {
 
     #[test]
     fn the_gradient_predicts_a_perturbation_and_np_matches_en15302() {
-        // A convex Δr (conicity rising with amplitude): Δr = 0.3 y + 0.01 y³.
         let g = grid();
-        let knots: Vec<f64> = (0..g.len())
-            .map(|k| {
-                let y = g.y_mm(k);
-                0.3 * y + 0.01 * y * y * y
-            })
-            .collect();
+        let knots = convex_knots(&g);
         let j = ConicityJacobian::compute(&g, &knots, &CURVE_AMPLITUDES_MM).unwrap();
         let dr = delta_r_function(&g, &knots).unwrap();
         let np_ref = nonlinearity_parameter(&dr, Method::Kinematic).unwrap();
