@@ -79,6 +79,27 @@ impl<M: ContinuousJacobian<f64> + ContinuousParamJacobian<f64>> ProcessParamJaco
     ) -> KResult<()> {
         dispatch!(self, m => m.df_dtheta(x, th, u, dt, f))
     }
+
+    // Forwarded, not left to the trait's default (the three methods in
+    // turn): the wrappers evaluate their stages once for all three, which
+    // is what the fixed-size filters call. The RK4 wrapper is called
+    // through the box (`**m`): `Box`'s forwarding impl of the trait cannot
+    // forward this method (it needs `Sized`), so `m.…` would get the default.
+    fn predict_with_jacobians(
+        &self,
+        x: &[f64],
+        th: &[f64],
+        u: &[f64],
+        dt: f64,
+        out: &mut [f64],
+        f: MatMut<'_, f64>,
+        g: MatMut<'_, f64>,
+    ) -> KResult<()> {
+        match self {
+            Self::Euler(m) => m.predict_with_jacobians(x, th, u, dt, out, f, g),
+            Self::Rk4(m) => (**m).predict_with_jacobians(x, th, u, dt, out, f, g),
+        }
+    }
 }
 
 impl<M: ContinuousProcess<f64> + Measurement<f64>> Measurement<f64> for DiscreteModel<M> {
