@@ -369,3 +369,174 @@ fn smoothing_is_the_gaussian_convolution() {
         );
     }
 }
+
+/// The RK4 map and its Jacobians by the recursion of `kalman::discretize`
+/// over every column of ∂f_c/∂θ, with dense faer products, from the
+/// continuous model alone: the computation the discretisation's
+/// active-column propagation must reproduce.
+fn dense_rk4(
+    m: &ProfileConicityModel,
+    x: &[f64],
+    theta: &[f64],
+    u: &[f64],
+    h: f64,
+) -> (Vec<f64>, Mat<f64>, Mat<f64>) {
+    use kalman::discretize::{ContinuousJacobian, ContinuousParamJacobian};
+    let (n, p) = (x.len(), theta.len());
+    let c = [0.0, 0.5, 0.5, 1.0];
+    let w = [1.0, 2.0, 2.0, 1.0];
+    let mut k = vec![vec![0.0; n]; 4];
+    let mut xs = x.to_vec();
+    let (mut j, mut g) = (Mat::<f64>::zeros(n, n), Mat::<f64>::zeros(n, p));
+    let (mut sj, mut sg) = (Mat::<f64>::zeros(n, n), Mat::<f64>::zeros(n, p));
+    for i in 0..4 {
+        if i > 0 {
+            for r in 0..n {
+                xs[r] = x[r] + c[i] * h * k[i - 1][r];
+            }
+        }
+        m.derivative(&xs, theta, u, &mut k[i]).unwrap();
+        let mut a = Mat::<f64>::zeros(n, n);
+        m.dfc_dx(&xs, theta, u, a.as_mut()).unwrap();
+        let mut b = Mat::<f64>::zeros(n, p);
+        m.dfc_dtheta(&xs, theta, u, b.as_mut()).unwrap();
+        let (jn, gn) = if i == 0 {
+            (a.clone(), b)
+        } else {
+            (&a + (c[i] * h) * (&a * &j), b + (c[i] * h) * (&a * &g))
+        };
+        sj += w[i] * &jn;
+        sg += w[i] * &gn;
+        (j, g) = (jn, gn);
+    }
+    let next = (0..n)
+        .map(|r| x[r] + h / 6.0 * (k[0][r] + 2.0 * k[1][r] + 2.0 * k[2][r] + k[3][r]))
+        .collect();
+    let eye = Mat::<f64>::identity(n, n);
+    (next, &eye + (h / 6.0) * sj, (h / 6.0) * sg)
+}
+
+/// `a` against `b` column by column, to `1e-12` of the column's largest
+/// entry (a column that is zero in `b` must be exactly zero in `a`).
+fn columns_agree(what: &str, a: &Mat<f64>, b: &Mat<f64>) -> std::result::Result<(), String> {
+    for jj in 0..b.ncols() {
+        let scale = (0..b.nrows()).fold(0.0f64, |s, i| s.max(b[(i, jj)].abs()));
+        for i in 0..b.nrows() {
+            let (x, y) = (a[(i, jj)], b[(i, jj)]);
+            if (x - y).abs() > 1e-12 * scale || (scale == 0.0 && x != 0.0) {
+                return Err(format!(
+                    "{what} ({i}, {jj}): {x:e} against {y:e} (column max {scale:e})"
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Every method of `used` equals that of `fresh` (a model just built, with
+/// nothing cached) bit for bit at `(x, θ)`.
+fn same_as_fresh(
+    used: &ProfileConicityModel,
+    fresh: &ProfileConicityModel,
+    x: &[f64],
+    theta: &[f64],
+    u: &[f64],
+) -> std::result::Result<(), String> {
+    use kalman::discretize::{ContinuousJacobian, ContinuousParamJacobian};
+    let (n, p, m) = (x.len(), theta.len(), used.measurement_dim());
+    let (mut d1, mut d2) = (vec![0.0; n], vec![0.0; n]);
+    used.derivative(x, theta, u, &mut d1).unwrap();
+    fresh.derivative(x, theta, u, &mut d2).unwrap();
+    let (mut a1, mut a2) = (Mat::<f64>::zeros(n, n), Mat::<f64>::zeros(n, n));
+    used.dfc_dx(x, theta, u, a1.as_mut()).unwrap();
+    fresh.dfc_dx(x, theta, u, a2.as_mut()).unwrap();
+    let (mut b1, mut b2) = (Mat::<f64>::zeros(n, p), Mat::<f64>::zeros(n, p));
+    used.dfc_dtheta(x, theta, u, b1.as_mut()).unwrap();
+    fresh.dfc_dtheta(x, theta, u, b2.as_mut()).unwrap();
+    let (mut y1, mut y2) = (vec![0.0; m], vec![0.0; m]);
+    used.measure(x, theta, &mut y1).unwrap();
+    fresh.measure(x, theta, &mut y2).unwrap();
+    let (mut h1, mut h2) = (Mat::<f64>::zeros(m, n), Mat::<f64>::zeros(m, n));
+    used.dh_dx(x, theta, h1.as_mut()).unwrap();
+    fresh.dh_dx(x, theta, h2.as_mut()).unwrap();
+    let (mut t1, mut t2) = (Mat::<f64>::zeros(m, p), Mat::<f64>::zeros(m, p));
+    used.dh_dtheta(x, theta, t1.as_mut()).unwrap();
+    fresh.dh_dtheta(x, theta, t2.as_mut()).unwrap();
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let mbits = |a: &Mat<f64>| {
+        (0..a.ncols())
+            .flat_map(|j| (0..a.nrows()).map(move |i| a[(i, j)].to_bits()))
+            .collect::<Vec<_>>()
+    };
+    for (what, same) in [
+        ("derivative", bits(&d1) == bits(&d2)),
+        ("dfc_dx", mbits(&a1) == mbits(&a2)),
+        ("dfc_dtheta", mbits(&b1) == mbits(&b2)),
+        ("measure", bits(&y1) == bits(&y2)),
+        ("dh_dx", mbits(&h1) == mbits(&h2)),
+        ("dh_dtheta", mbits(&t1) == mbits(&t2)),
+    ] {
+        if !same {
+            return Err(format!("{what} differs from a fresh model's"));
+        }
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    /// What the fixed-size filter asks of the discretised model (the fused
+    /// `predict_with_jacobians`, which propagates only the columns of
+    /// ∂f_c/∂θ that are non-zero at some stage) is the dense RK4
+    /// recursion over all 80 columns: the map bit for bit, both Jacobians
+    /// to 1e-12 of each column's largest entry, the other columns exactly
+    /// zero; and the model's caches (A and H per scale factors, Δr per
+    /// wheelset) change nothing: after a sequence of calls at two states
+    /// and two θ, in every order, each method equals a fresh model's bit
+    /// for bit.
+    #[test]
+    fn sparse_param_jacobian_is_the_dense_one(
+        x1 in state(20),
+        x2 in state(20),
+        lambda in 0.05..0.4f64,
+        dev in prop::collection::vec(-1.0..1.0f64, 66),
+        scales in prop::collection::vec(0.7..1.3f64, 14),
+        bump in prop::collection::vec(-0.3..0.3f64, 80),
+        u in prop::collection::vec(-5e-3..5e-3f64, 2),
+        which in 0usize..3,
+        smoothing in prop::sample::select(vec![0.0, 0.15, 0.25]),
+        centring in 0usize..3,
+        dt in prop::sample::select(vec![1e-3, 4e-3]),
+    ) {
+        let fresh = || model(which, smoothing, centring, &ALL_NUISANCE);
+        let m = fresh();
+        let n = m.state_dim();
+        let mut theta = m.nominal_theta(lambda);
+        for (t, d) in theta.iter_mut().zip(&dev) {
+            *t += d;
+        }
+        let layout = m.layout().clone();
+        for (k, nu) in ALL_NUISANCE.iter().enumerate() {
+            let j = layout.nuisance_param(*nu).unwrap();
+            theta[j] = if *nu == Nuisance::ContactAngleRatio { 0.083 * scales[k] } else { scales[k] };
+        }
+        // A second θ: every knot and scale moved a little.
+        let theta2: Vec<f64> = theta.iter().zip(&bump).map(|(t, b)| t * (1.0 + 0.1 * b) + 0.01 * b).collect();
+        let (x1, x2) = (&x1[..n], &x2[..n]);
+        m.set_measurement_alignment([u[0], u[1]]);
+        let rk = Rk4::new(m);
+        for (x, th) in [(x1, &theta), (x1, &theta2), (x2, &theta), (x1, &theta), (x2, &theta2)] {
+            let reference = fresh();
+            reference.set_measurement_alignment([u[0], u[1]]);
+            let (next_ref, fx_ref, ft_ref) = dense_rk4(&reference, x, th, &u, dt);
+            let (mut next, mut fx, mut ft) = (vec![0.0; n], Mat::<f64>::zeros(n, n), Mat::<f64>::zeros(n, 80));
+            rk.predict_with_jacobians(x, th, &u, dt, &mut next, fx.as_mut(), ft.as_mut()).unwrap();
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            prop_assert_eq!(bits(&next), bits(&next_ref), "the map");
+            columns_agree("df/dx", &fx, &fx_ref).map_err(TestCaseError::fail)?;
+            columns_agree("df/dtheta", &ft, &ft_ref).map_err(TestCaseError::fail)?;
+            same_as_fresh(rk.inner(), &fresh(), x, th, &u).map_err(TestCaseError::fail)?;
+        }
+    }
+}

@@ -370,6 +370,12 @@ impl ProfileLayout {
             .collect()
     }
 
+    /// Knot `k` of wheelset `i` from θ (mm; the fixed knot 0).
+    #[inline]
+    fn knot_value(&self, theta: &[f64], i: usize, k: usize) -> f64 {
+        self.knot_param(i, k).map_or(0.0, |j| theta[j])
+    }
+
     /// `Δr_i(y)` (mm) at `y_mm`, its slope `dΔr/dy` and the weights of the
     /// knots it depends on.
     ///
@@ -384,7 +390,7 @@ impl ProfileLayout {
     fn delta_r(&self, theta: &[f64], i: usize, y_mm: f64) -> DeltaRAt {
         let (k, w) = self.grid.locate_mm(y_mm);
         let h = self.grid.step_mm();
-        let c = |kk: usize| self.knot_param(i, kk).map_or(0.0, |j| theta[j]);
+        let c = |kk: usize| self.knot_value(theta, i, kk);
         let (c0, c1) = (c(k), c(k + 1));
         let mut at = DeltaRAt {
             value_mm: (1.0 - w) * c0 + w * c1,
@@ -437,6 +443,31 @@ struct DeltaRAt {
     count: usize,
 }
 
+/// The last [`DeltaRAt`] of one wheelset and what it was computed from:
+/// the displacement and the values of the knots it lists (it depends on
+/// nothing else), so a call with the same bits of each returns it as is.
+#[derive(Debug, Clone, Copy)]
+struct DeltaRMemo {
+    valid: bool,
+    rel_mm: f64,
+    knots_mm: [f64; MAX_ACTIVE_KNOTS],
+    at: DeltaRAt,
+}
+
+impl DeltaRMemo {
+    const EMPTY: Self = Self {
+        valid: false,
+        rel_mm: 0.0,
+        knots_mm: [0.0; MAX_ACTIVE_KNOTS],
+        at: DeltaRAt {
+            value_mm: 0.0,
+            slope: 0.0,
+            knots: [(0, 0.0, 0.0); MAX_ACTIVE_KNOTS],
+            count: 0,
+        },
+    };
+}
+
 impl DeltaRAt {
     #[inline]
     fn add(&mut self, k: usize, weight: f64, dweight: f64) {
@@ -475,19 +506,62 @@ fn smoothed_ramp_excess(x: f64, sigma: f64) -> (f64, f64) {
 #[derive(Debug, Clone)]
 struct Affine {
     base: Mat<f64>,
-    /// (θ index, part) per scale factor.
-    parts: Vec<(usize, Mat<f64>)>,
+    /// One per scale factor.
+    parts: Vec<Part>,
+}
+
+/// The part of one scale factor, by its non-zero entries: a scale factor
+/// touches the few terms of its element (a stiffness, a damper, a mass),
+/// a dozen or two of the 400 entries, and the model forms `part · x` for
+/// `∂f/∂θ` at every RK4 stage.
+#[derive(Debug, Clone)]
+struct Part {
+    /// The θ index of the scale factor.
+    j: usize,
+    /// `(row, column, value)`, by column, then row.
+    nz: Vec<(usize, usize, f64)>,
+}
+
+impl Part {
+    fn new(j: usize, dense: &Mat<f64>) -> Self {
+        let mut nz = Vec::new();
+        for c in 0..dense.ncols() {
+            for r in 0..dense.nrows() {
+                let v = dense[(r, c)];
+                if v != 0.0 {
+                    nz.push((r, c, v));
+                }
+            }
+        }
+        Self { j, nz }
+    }
+
+    /// Row `r` of `part · x` into `out[r]` for every row with a non-zero
+    /// entry (the others are zero): the terms in column order, as the dense
+    /// sum over the row adds them (its zero terms change nothing).
+    #[inline]
+    fn times(&self, x: &[f64], mut out: impl FnMut(usize, f64)) {
+        for &(r, c, v) in &self.nz {
+            out(r, v * x[c]);
+        }
+    }
 }
 
 impl Affine {
-    fn at(&self, theta: &[f64], mut out: MatMut<'_, f64>) {
-        out.copy_from(&self.base);
-        for (j, part) in &self.parts {
-            let s = theta[*j];
-            for c in 0..out.ncols() {
-                for r in 0..out.nrows() {
-                    out[(r, c)] += s * part[(r, c)];
-                }
+    /// `base + Σ s_j part_j` into `out` (column-major, the base's shape):
+    /// the parts added in turn, entry by entry, over their non-zero
+    /// entries only (where a part is zero the dense sum adds nothing).
+    fn at(&self, theta: &[f64], out: &mut [f64]) {
+        let rows = self.base.nrows();
+        for c in 0..self.base.ncols() {
+            for r in 0..rows {
+                out[c * rows + r] = self.base[(r, c)];
+            }
+        }
+        for part in &self.parts {
+            let s = theta[part.j];
+            for &(r, c, v) in &part.nz {
+                out[c * rows + r] += s * v;
             }
         }
     }
@@ -548,16 +622,22 @@ pub struct ProfileConicityModel {
     /// model some twenty times at one θ, and forming `base + Σ s_j part_j`
     /// each time was most of the step's cost.
     scaled: RefCell<Scaled>,
+    /// Each wheelset's last Δr: the filter asks for the map, `∂f/∂x` and
+    /// `∂f/∂θ` at each RK4 stage, and for the sensors and both their
+    /// Jacobians at the prior, each at the same point, and the smoothed Δr
+    /// (an erfc and an exp per nearby kink) was the model's largest cost.
+    delta_r_memo: RefCell<[DeltaRMemo; 2]>,
 }
 
-/// A and H at given scale factors ([`ProfileConicityModel::scaled`]).
+/// A and H at given scale factors ([`ProfileConicityModel::scaled`]),
+/// column-major (n × n and 4 × n), so that `A x` runs down whole columns.
 #[derive(Debug, Clone)]
 struct Scaled {
     /// The scale factors they were formed at (θ at the parts' indices).
     key: Vec<f64>,
     valid: bool,
-    a: Mat<f64>,
-    h: Mat<f64>,
+    a: Vec<f64>,
+    h: Vec<f64>,
 }
 
 impl Scaled {
@@ -565,8 +645,8 @@ impl Scaled {
         Self {
             key: Vec::new(),
             valid: false,
-            a: Mat::zeros(0, 0),
-            h: Mat::zeros(0, 0),
+            a: Vec::new(),
+            h: Vec::new(),
         }
     }
 }
@@ -643,8 +723,8 @@ impl ProfileConicityModel {
             // base + s·part with the nominal s = 1: the base loses the part.
             a.base = &a.base - &part_a;
             h.base = &h.base - &part_h;
-            a.parts.push((j, part_a));
-            h.parts.push((j, part_h));
+            a.parts.push(Part::new(j, &part_a));
+            h.parts.push(Part::new(j, &part_h));
         }
         if let Some(tau_s) = tau {
             for i in 0..N_INPUTS {
@@ -670,6 +750,7 @@ impl ProfileConicityModel {
             measurement_alignment: Cell::new([0.0; 2]),
             centring: Centring::None,
             scaled: RefCell::new(Scaled::empty()),
+            delta_r_memo: RefCell::new([DeltaRMemo::EMPTY; 2]),
         })
     }
 
@@ -706,19 +787,9 @@ impl ProfileConicityModel {
             g.as_mut().submatrix_mut(0, 0, m.nrows(), n0).copy_from(m);
             g
         };
-        let grow_a = |m: &Mat<f64>| -> Mat<f64> {
-            let mut g = Mat::zeros(n, n);
-            g.as_mut().submatrix_mut(0, 0, n0, n0).copy_from(m);
-            g
-        };
-        self.a.base = grow_a(&self.a.base);
-        for (_, part) in &mut self.a.parts {
-            *part = grow_a(part);
-        }
+        // The parts keep their entries: the new rows and columns are zero.
+        self.a.base = grow(&self.a.base, n);
         self.h.base = grow(&self.h.base, N_MEASUREMENTS);
-        for (_, part) in &mut self.h.parts {
-            *part = grow(part, N_MEASUREMENTS);
-        }
         for (i, &yw) in YW.iter().enumerate() {
             let m = n0 + i;
             self.a.base[(m, yw)] = 1.0 / tau_s;
@@ -842,17 +913,21 @@ impl ProfileConicityModel {
                     .parts
                     .iter()
                     .zip(&c.key)
-                    .all(|((j, _), k)| theta[*j] == *k);
+                    .all(|(part, k)| theta[part.j] == *k);
             if !hit {
                 let c = &mut *c;
-                if c.a.nrows() != self.a.base.nrows() || c.a.ncols() != self.a.base.ncols() {
-                    c.a = Mat::zeros(self.a.base.nrows(), self.a.base.ncols());
-                    c.h = Mat::zeros(self.h.base.nrows(), self.h.base.ncols());
+                let (na, nh) = (
+                    self.a.base.nrows() * self.a.base.ncols(),
+                    self.h.base.nrows() * self.h.base.ncols(),
+                );
+                if c.a.len() != na || c.h.len() != nh {
+                    c.a = vec![0.0; na];
+                    c.h = vec![0.0; nh];
                 }
-                self.a.at(theta, c.a.as_mut());
-                self.h.at(theta, c.h.as_mut());
+                self.a.at(theta, &mut c.a);
+                self.h.at(theta, &mut c.h);
                 c.key.clear();
-                c.key.extend(self.a.parts.iter().map(|(j, _)| theta[*j]));
+                c.key.extend(self.a.parts.iter().map(|part| theta[part.j]));
                 c.valid = true;
             }
         }
@@ -863,7 +938,26 @@ impl ProfileConicityModel {
     #[inline]
     fn delta_r_at(&self, x: &[f64], theta: &[f64], u: &[f64], i: usize) -> DeltaRAt {
         let rel_mm = (x[YW[i]] - self.alignment_at(x, u, i)) * 1e3;
-        self.layout.delta_r(theta, i, rel_mm)
+        let mut memo = self.delta_r_memo.borrow_mut();
+        let m = &mut memo[i];
+        let same = m.valid
+            && m.rel_mm.to_bits() == rel_mm.to_bits()
+            && m.at
+                .active()
+                .iter()
+                .zip(&m.knots_mm)
+                .all(|(&(k, _, _), &c)| {
+                    self.layout.knot_value(theta, i, k).to_bits() == c.to_bits()
+                });
+        if !same {
+            m.at = self.layout.delta_r(theta, i, rel_mm);
+            m.rel_mm = rel_mm;
+            for (c, &(k, _, _)) in m.knots_mm.iter_mut().zip(m.at.active()) {
+                *c = self.layout.knot_value(theta, i, k);
+            }
+            m.valid = true;
+        }
+        m.at
     }
 
     /// `∂(nonlinear terms)/∂θ` of wheelset i: writes the knot weights and
@@ -946,13 +1040,15 @@ impl ContinuousProcess<f64> for ProfileConicityModel {
         self.measurement_alignment.set([u[0], u[1]]);
         let n = self.n;
         {
+            // A x by columns: each row still sums its terms in column
+            // order, as a row-by-row dot product would.
             let scaled = self.scaled(theta);
-            for (r, d) in dxdt.iter_mut().enumerate() {
-                let mut s = 0.0;
-                for (c, xc) in x.iter().enumerate().take(n) {
-                    s += scaled.a[(r, c)] * xc;
+            let d = &mut dxdt[..n];
+            d.fill(0.0);
+            for (col, &xc) in scaled.a.chunks_exact(n).zip(x) {
+                for (dr, &a) in d.iter_mut().zip(col) {
+                    *dr += a * xc;
                 }
-                *d = s;
             }
         }
         let mc = self.moment_coefficient(theta);
@@ -976,7 +1072,14 @@ impl ContinuousProcess<f64> for ProfileConicityModel {
 
 impl ContinuousJacobian<f64> for ProfileConicityModel {
     fn dfc_dx(&self, x: &[f64], theta: &[f64], u: &[f64], mut a: MatMut<'_, f64>) -> KResult<()> {
-        a.copy_from(&self.scaled(theta).a);
+        {
+            let scaled = self.scaled(theta);
+            for (c, col) in scaled.a.chunks_exact(self.n).enumerate() {
+                for (r, &v) in col.iter().enumerate() {
+                    a[(r, c)] = v;
+                }
+            }
+        }
         let mc = self.moment_coefficient(theta);
         let ag = self.angle_gain(theta);
         for i in 0..2 {
@@ -1003,10 +1106,9 @@ impl ContinuousParamJacobian<f64> for ProfileConicityModel {
         u: &[f64],
         mut b: MatMut<'_, f64>,
     ) -> KResult<()> {
-        for (j, part) in &self.a.parts {
-            for r in 0..self.n {
-                b[(r, *j)] = (0..self.n).map(|c| part[(r, c)] * x[c]).sum();
-            }
+        // `b` is zeroed on entry: each part's products accumulate into it.
+        for part in &self.a.parts {
+            part.times(x, |r, v| b[(r, part.j)] += v);
         }
         for i in 0..2 {
             let dr = self.delta_r_at(x, theta, u, i);
@@ -1038,13 +1140,14 @@ impl Measurement<f64> for ProfileConicityModel {
     /// sensors without a prediction.
     fn measure(&self, x: &[f64], theta: &[f64], y: &mut [f64]) -> KResult<()> {
         {
+            // H x by columns (each row's terms in column order).
             let scaled = self.scaled(theta);
-            for (r, yr) in y[..N_MEASUREMENTS].iter_mut().enumerate() {
-                let mut s = 0.0;
-                for (c, xc) in x.iter().enumerate().take(self.n) {
-                    s += scaled.h[(r, c)] * xc;
+            let yr = &mut y[..N_MEASUREMENTS];
+            yr.fill(0.0);
+            for (col, &xc) in scaled.h.chunks_exact(N_MEASUREMENTS).zip(&x[..self.n]) {
+                for (v, &hv) in yr.iter_mut().zip(col) {
+                    *v += hv * xc;
                 }
-                *yr = s;
             }
         }
         let ag = self.angle_gain(theta);
@@ -1064,9 +1167,14 @@ impl Measurement<f64> for ProfileConicityModel {
 
 impl MeasurementJacobian<f64> for ProfileConicityModel {
     fn dh_dx(&self, x: &[f64], theta: &[f64], mut h: MatMut<'_, f64>) -> KResult<()> {
-        h.as_mut()
-            .subrows_mut(0, N_MEASUREMENTS)
-            .copy_from(&self.scaled(theta).h);
+        {
+            let scaled = self.scaled(theta);
+            for (c, col) in scaled.h.chunks_exact(N_MEASUREMENTS).enumerate() {
+                for (r, &v) in col.iter().enumerate() {
+                    h[(r, c)] = v;
+                }
+            }
+        }
         let ag = self.angle_gain(theta);
         let u = self.measurement_alignment.get();
         for i in 0..2 {
@@ -1093,10 +1201,9 @@ impl MeasurementJacobian<f64> for ProfileConicityModel {
 
 impl MeasurementParamJacobian<f64> for ProfileConicityModel {
     fn dh_dtheta(&self, x: &[f64], theta: &[f64], mut h: MatMut<'_, f64>) -> KResult<()> {
-        for (j, part) in &self.h.parts {
-            for r in 0..N_MEASUREMENTS {
-                h[(r, *j)] = (0..self.n).map(|c| part[(r, c)] * x[c]).sum();
-            }
+        // `h` is zeroed on entry: each part's products accumulate into it.
+        for part in &self.h.parts {
+            part.times(x, |r, v| h[(r, part.j)] += v);
         }
         let u = self.measurement_alignment.get();
         for i in 0..2 {
