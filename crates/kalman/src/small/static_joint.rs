@@ -49,7 +49,7 @@ use faer::{MatMut, MatRef};
 
 use super::common::{self, check_size};
 use super::dispatch::{Fused256, Fused512, Madd, Plain, SimdLevel};
-use super::kernels::{self, Cols, Init, axpy_columns, axpy_upper, chunk_block, upper_fits, view};
+use super::kernels::{self, Cols, Init, axpy_upper, chunk_block, upper_fits, view};
 use crate::bounds::Bounds;
 use crate::checkpoint::{self, EkfCheckpoint, MatrixData};
 use crate::covariance::{CovarianceRepair, CovarianceUpdate};
@@ -635,13 +635,19 @@ where
             );
             K::mirror_upper(&mut ws.pxx);
         } else {
-            axpy_columns::<K, T, N>(
+            // The full product in row chunks of vectors (the remainder row
+            // by row), as the tall products: `axpy_columns` holds whole
+            // columns in registers, which at N = 18 (not a whole number of
+            // vectors) allows two columns at a time and spent a seventh of
+            // the step on shuffles. The same sums in the same order.
+            tall_product::<K, T, N>(
                 &mut ws.pxx[..],
+                |_, _| (0, N),
+                N,
                 Init::From(&self.q_x[..]),
                 one,
                 &fa[..],
                 kn,
-                N,
                 |k, j| y[j][idx[k]],
             );
             K::symmetrize(&mut ws.pxx);
