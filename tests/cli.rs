@@ -909,25 +909,63 @@ fn every_subcommand_has_help() {
     bad_input(&conicity(&["frobnicate"]), "frobnicate");
 }
 
-/// The default `conicity estimate` configuration on profiled wheels: a
-/// simulated S1002/60E1 1:40 run (profile contact, ERRI-low alignment,
-/// 250 km/h, 30 s, seed 3001, not used to choose any setting) estimated
-/// with nothing but the measurements and the recorded track geometry. The
-/// final tanγe(3 mm) must lie within max(0.015, 8 %) of the truth column
-/// and within 2σ; the summary JSON carries the same value, the conicity
-/// function and Δr, and an Np within 0.01/mm of the EN 15302 Np of the
-/// same contact computed by the geometry code.
+/// The default `conicity estimate` configuration on profiled wheels:
+/// simulated S1002/60E1 1:40 runs (profile contact, ERRI-low alignment,
+/// 250 km/h, 60 s, seeds 3001–3005, none used to choose any setting)
+/// estimated with nothing but the measurements and the recorded track
+/// geometry. Issue 17's criteria, counted over the 10 wheelset-runs: the
+/// final tanγe(3 mm) within max(0.015, 8 %) of the truth column in ≥ 90 %,
+/// its 2σ covering the error in ≥ 80 %, and Np within 0.01/mm of the
+/// EN 15302 Np of the same contact (the geometry code's) in ≥ 90 %. Every
+/// run's summary JSON must carry the last row's value, the conicity
+/// function and Δr. Measured at 85655d6: 9 of 10 within the band (seed
+/// 3001's trailing wheelset, 0.146 ± 0.045, lost track and says so with
+/// its σ), 10 of 10 covered.
 #[test]
-#[ignore = "issue 17: fails today, the trailing wheelset ends at 0.146 for a true 0.177 on this seed (docs/results.md, Service)"]
 fn estimate_default_config_on_profiled_wheels_is_accurate_and_summarised() {
+    let table = models_rail::contact::ContactTable::s1002_60e1(40.0, 1435.0).unwrap();
+    let f = table.equivalent_conicity_fn();
+    let np_true = (f.tan_gamma_e_mm(4.0) - f.tan_gamma_e_mm(2.0)) / 2.0;
+    let seeds = [3001, 3002, 3003, 3004, 3005];
+    // Each seed's wheelsets: (estimate, σ, truth, Np).
+    let runs: Vec<Vec<(f64, f64, f64, f64)>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = seeds
+            .iter()
+            .map(|&seed| scope.spawn(move || default_profile_run(seed)))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let (mut within, mut covered, mut np_within) = (0, 0, 0);
+    for (seed, run) in seeds.iter().zip(&runs) {
+        for (i, &(est, sd, truth, np)) in run.iter().enumerate() {
+            println!(
+                "seed {seed} wheelset {}: {est:.4} ± {sd:.4}, truth {truth:.4}; Np {np:+.4}, truth {np_true:+.4}",
+                i + 1
+            );
+            within += usize::from((est - truth).abs() <= (0.08 * truth).max(0.015));
+            covered += usize::from((est - truth).abs() <= 2.0 * sd);
+            np_within += usize::from((np - np_true).abs() < 0.01);
+        }
+    }
+    assert!(within >= 9, "within the band on {within} of 10");
+    assert!(covered >= 8, "2σ covers on {covered} of 10");
+    assert!(np_within >= 9, "Np within 0.01/mm on {np_within} of 10");
+}
+
+/// One run of [`estimate_default_config_on_profiled_wheels_is_accurate_and_summarised`]:
+/// simulate, estimate with the defaults, check the summary against the
+/// last row, and return each wheelset's (estimate, σ, truth, Np).
+fn default_profile_run(seed: u64) -> Vec<(f64, f64, f64, f64)> {
     let dir = tempfile::tempdir().unwrap();
     let scenario = dir.path().join("s1002.toml");
     std::fs::write(
         &scenario,
-        "name = \"s1002-tangent\"\nspeed_kmh = 250.0\nseed = 3001\nduration_s = 30.0\n\
-         [[track.segments]]\ntype = \"tangent\"\nlength_m = 2500.0\n\
-         [track.irregularity]\nlevel = \"low\"\nmin_wavelength_m = 3.0\nmax_wavelength_m = 150.0\n\
-         [contact]\nmodel = \"profile\"\nwheel = \"s1002\"\nrail = \"60e1\"\ninclination = 40.0\ngauge_mm = 1435.0\n",
+        format!(
+            "name = \"s1002-tangent\"\nspeed_kmh = 250.0\nseed = {seed}\nduration_s = 60.0\n\
+             [[track.segments]]\ntype = \"tangent\"\nlength_m = 4500.0\n\
+             [track.irregularity]\nlevel = \"low\"\nmin_wavelength_m = 3.0\nmax_wavelength_m = 150.0\n\
+             [contact]\nmodel = \"profile\"\nwheel = \"s1002\"\nrail = \"60e1\"\ninclination = 40.0\ngauge_mm = 1435.0\n"
+        ),
     )
     .unwrap();
     let sim = dir.path().join("sim");
@@ -948,46 +986,41 @@ fn estimate_default_config_on_profiled_wheels_is_accurate_and_summarised() {
     ok(&o);
     assert!(stderr(&o).contains("profile contact"), "{}", stderr(&o));
     let (th, truth_rows) = read_csv(&sim.join("truth.csv"));
-    let truth = truth_rows[0][column(&th, "tan_gamma_e_3mm_true_1")].unwrap();
     let (h, rows) = read_csv(&out);
     let last = rows.last().unwrap();
     let json: Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
     assert_eq!(json["contact"], "profile");
-    let table = models_rail::contact::ContactTable::s1002_60e1(40.0, 1435.0).unwrap();
-    let f = table.equivalent_conicity_fn();
-    let np_true = (f.tan_gamma_e_mm(4.0) - f.tan_gamma_e_mm(2.0)) / 2.0;
-    for i in 1..=2 {
-        let est = last[column(&h, &format!("tan_gamma_e_3mm_{i}"))].unwrap();
-        let sd = last[column(&h, &format!("tan_gamma_e_3mm_{i}_std"))].unwrap();
-        println!("wheelset {i}: {est:.4} ± {sd:.4}, truth {truth:.4}");
-        assert!(
-            (est - truth).abs() <= (0.08 * truth).max(0.015),
-            "w{i}: {est} vs {truth}"
-        );
-        // Whether 2σ covers the error is a statistic over seeds
-        // (estimator_service.rs, docs/results.md "Service"), not asserted on
-        // one run: on this seed the leading wheelset's −3.4 % is outside its
-        // 2σ of 2.4 %.
-        let w = &json["wheelsets"][i - 1];
-        close(
-            w["tan_gamma_e_3mm"].as_f64().unwrap(),
-            est,
-            "summary vs last row",
-        );
-        assert!(w["tan_gamma_e_3mm_std"].as_f64().unwrap() > 0.0);
-        let np = w["np_per_mm"].as_f64().unwrap();
-        assert!((np - np_true).abs() < 0.01, "w{i}: Np {np} vs {np_true}");
-        assert!(w["np_per_mm_std"].as_f64().unwrap() > 0.0);
-        let vis = w["visited_amplitude_mm"].as_array().unwrap();
-        assert!(vis[0].as_f64().unwrap() < vis[1].as_f64().unwrap());
-        let cf = w["conicity_function"].as_array().unwrap();
-        assert_eq!(cf.len(), 11);
-        assert_eq!(cf[0]["amplitude_mm"], 1.0);
-        assert_eq!(cf[10]["amplitude_mm"], 6.0);
-        let dr = w["delta_r"].as_array().unwrap();
-        assert_eq!(dr.len(), 25);
-        assert_eq!(dr[0]["y_mm"], -6.0);
-        // Δr rises with y (a wheelset's rolling radius grows towards the flange).
-        assert!(dr[24]["delta_r_mm"].as_f64().unwrap() > dr[0]["delta_r_mm"].as_f64().unwrap());
-    }
+    (1..=2)
+        .map(|i| {
+            let truth = truth_rows[0][column(&th, &format!("tan_gamma_e_3mm_true_{i}"))].unwrap();
+            let est = last[column(&h, &format!("tan_gamma_e_3mm_{i}"))].unwrap();
+            let sd = last[column(&h, &format!("tan_gamma_e_3mm_{i}_std"))].unwrap();
+            let w = &json["wheelsets"][i - 1];
+            close(
+                w["tan_gamma_e_3mm"].as_f64().unwrap(),
+                est,
+                "summary vs last row",
+            );
+            close(
+                w["tan_gamma_e_3mm_std"].as_f64().unwrap(),
+                sd,
+                "summary σ vs last row",
+            );
+            assert!(sd > 0.0);
+            let np = w["np_per_mm"].as_f64().unwrap();
+            assert!(w["np_per_mm_std"].as_f64().unwrap() > 0.0);
+            let vis = w["visited_amplitude_mm"].as_array().unwrap();
+            assert!(vis[0].as_f64().unwrap() < vis[1].as_f64().unwrap());
+            let cf = w["conicity_function"].as_array().unwrap();
+            assert_eq!(cf.len(), 11);
+            assert_eq!(cf[0]["amplitude_mm"], 1.0);
+            assert_eq!(cf[10]["amplitude_mm"], 6.0);
+            let dr = w["delta_r"].as_array().unwrap();
+            assert_eq!(dr.len(), 25);
+            assert_eq!(dr[0]["y_mm"], -6.0);
+            // Δr rises with y (a wheelset's rolling radius grows towards the flange).
+            assert!(dr[24]["delta_r_mm"].as_f64().unwrap() > dr[0]["delta_r_mm"].as_f64().unwrap());
+            (est, sd, truth, np)
+        })
+        .collect()
 }
