@@ -568,7 +568,9 @@ impl<T: Scalar, M: ContinuousJacobian<T>> ProcessJacobian<T> for Euler<T, M> {
     }
 }
 
-impl<T: Scalar, M: ContinuousParamJacobian<T>> ProcessParamJacobian<T> for Euler<T, M> {
+impl<T: Scalar, M: ContinuousJacobian<T> + ContinuousParamJacobian<T>> ProcessParamJacobian<T>
+    for Euler<T, M>
+{
     fn df_dtheta(&self, x: &[T], theta: &[T], u: &[T], h: T, mut g: MatMut<'_, T>) -> Result<()> {
         self.model.dfc_dtheta(x, theta, u, g.as_mut())?;
         for j in 0..g.ncols() {

@@ -24,7 +24,11 @@
 //! [`ProcessParamJacobian::predict_with_jacobians`] gives the prediction and
 //! both process Jacobians in one call (by default the three methods in
 //! turn); the fixed-size dual EKF calls it, and a model whose three share
-//! work (integration stages) overrides it.
+//! work (integration stages) overrides it. Boxed, borrowed and `Arc`
+//! models forward it, and the two hints
+//! ([`ProcessParamJacobian::writes_every_jacobian_entry`],
+//! [`ParameterProcess::is_constant`]), so a `Box<dyn Model<f64>>` keeps the
+//! model's fast path.
 //!
 //! Models without analytic Jacobians get central finite differences by
 //! wrapping them in [`NumericJacobians`](crate::NumericJacobians).
@@ -90,8 +94,11 @@ pub trait ProcessJacobian<T: Scalar>: Process<T> {
     fn df_dx(&self, x: &[T], theta: &[T], u: &[T], dt: T, f_x: MatMut<'_, T>) -> Result<()>;
 }
 
-/// The parameter Jacobian `∂f/∂θ` (n × p) of a [`Process`].
-pub trait ProcessParamJacobian<T: Scalar>: Process<T> {
+/// The parameter Jacobian `∂f/∂θ` (n × p) of a [`Process`] that also
+/// has its state Jacobian (every filter that estimates parameters needs
+/// both, and the fused [`predict_with_jacobians`](Self::predict_with_jacobians)
+/// gives all three).
+pub trait ProcessParamJacobian<T: Scalar>: ProcessJacobian<T> {
     /// Writes `∂f/∂θ` at `(x, θ, u, Δt)` into `f_theta` (n × p, zeroed on entry).
     fn df_dtheta(&self, x: &[T], theta: &[T], u: &[T], dt: T, f_theta: MatMut<'_, T>)
     -> Result<()>;
@@ -149,10 +156,7 @@ pub trait ProcessParamJacobian<T: Scalar>: Process<T> {
         x_next: &mut [T],
         f_x: MatMut<'_, T>,
         f_theta: MatMut<'_, T>,
-    ) -> Result<()>
-    where
-        Self: ProcessJacobian<T> + Sized,
-    {
+    ) -> Result<()> {
         self.predict(x, theta, u, dt, x_next)?;
         self.df_dx(x, theta, u, dt, f_x)?;
         self.df_dtheta(x, theta, u, dt, f_theta)
@@ -338,6 +342,24 @@ macro_rules! forward_model_traits {
             fn df_dtheta(&self, x: &[T], th: &[T], u: &[T], dt: T, out: MatMut<'_, T>) -> Result<()> {
                 (**self).df_dtheta(x, th, u, dt, out)
             }
+            // The speed hints too: without them a boxed model would fall
+            // back to the defaults (three calls, zeroing) silently.
+            #[inline(always)]
+            fn predict_with_jacobians(
+                &self,
+                x: &[T],
+                th: &[T],
+                u: &[T],
+                dt: T,
+                out: &mut [T],
+                f_x: MatMut<'_, T>,
+                f_theta: MatMut<'_, T>,
+            ) -> Result<()> {
+                (**self).predict_with_jacobians(x, th, u, dt, out, f_x, f_theta)
+            }
+            fn writes_every_jacobian_entry(&self) -> bool {
+                (**self).writes_every_jacobian_entry()
+            }
         }
         impl<T: Scalar, M: Measurement<T> + ?Sized> Measurement<T> for $ptr {
             fn measurement_dim(&self) -> usize { (**self).measurement_dim() }
@@ -359,6 +381,9 @@ macro_rules! forward_model_traits {
             fn predict_theta(&self, x: &[T], th: &[T], u: &[T], dt: T, out: &mut [T]) -> Result<()> {
                 (**self).predict_theta(x, th, u, dt, out)
             }
+            fn is_constant(&self) -> bool {
+                (**self).is_constant()
+            }
         }
         impl<T: Scalar, M: ParameterProcessJacobian<T> + ?Sized> ParameterProcessJacobian<T> for $ptr {
             fn jacobians(&self, x: &[T], th: &[T], u: &[T], dt: T, d_theta: MatMut<'_, T>, d_x: MatMut<'_, T>) -> Result<()> {
@@ -369,3 +394,126 @@ macro_rules! forward_model_traits {
 }
 
 forward_model_traits!(Box<M>, &M, std::sync::Arc<M>);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use faer::Mat;
+    use std::cell::Cell;
+
+    /// x' = θ x with counters: which path the filter's call took.
+    #[derive(Default)]
+    struct Counting {
+        separate: Cell<usize>,
+        fused: Cell<usize>,
+    }
+    impl Process<f64> for Counting {
+        fn dims(&self) -> Dims {
+            Dims {
+                states: 1,
+                params: 1,
+                inputs: 0,
+            }
+        }
+        fn predict(&self, x: &[f64], th: &[f64], _: &[f64], _: f64, o: &mut [f64]) -> Result<()> {
+            self.separate.set(self.separate.get() + 1);
+            o[0] = th[0] * x[0];
+            Ok(())
+        }
+    }
+    impl ProcessJacobian<f64> for Counting {
+        fn df_dx(
+            &self,
+            _: &[f64],
+            th: &[f64],
+            _: &[f64],
+            _: f64,
+            mut f: MatMut<'_, f64>,
+        ) -> Result<()> {
+            self.separate.set(self.separate.get() + 1);
+            f[(0, 0)] = th[0];
+            Ok(())
+        }
+    }
+    impl ProcessParamJacobian<f64> for Counting {
+        fn df_dtheta(
+            &self,
+            x: &[f64],
+            _: &[f64],
+            _: &[f64],
+            _: f64,
+            mut g: MatMut<'_, f64>,
+        ) -> Result<()> {
+            self.separate.set(self.separate.get() + 1);
+            g[(0, 0)] = x[0];
+            Ok(())
+        }
+        fn predict_with_jacobians(
+            &self,
+            x: &[f64],
+            th: &[f64],
+            _: &[f64],
+            _: f64,
+            o: &mut [f64],
+            mut f: MatMut<'_, f64>,
+            mut g: MatMut<'_, f64>,
+        ) -> Result<()> {
+            self.fused.set(self.fused.get() + 1);
+            o[0] = th[0] * x[0];
+            f[(0, 0)] = th[0];
+            g[(0, 0)] = x[0];
+            Ok(())
+        }
+        fn writes_every_jacobian_entry(&self) -> bool {
+            true
+        }
+    }
+    impl Measurement<f64> for Counting {
+        fn measurement_dim(&self) -> usize {
+            1
+        }
+        fn measure(&self, x: &[f64], _: &[f64], y: &mut [f64]) -> Result<()> {
+            y[0] = x[0];
+            Ok(())
+        }
+    }
+    impl MeasurementJacobian<f64> for Counting {
+        fn dh_dx(&self, _: &[f64], _: &[f64], mut h: MatMut<'_, f64>) -> Result<()> {
+            h[(0, 0)] = 1.0;
+            Ok(())
+        }
+    }
+    impl MeasurementParamJacobian<f64> for Counting {
+        fn dh_dtheta(&self, _: &[f64], _: &[f64], _: MatMut<'_, f64>) -> Result<()> {
+            Ok(())
+        }
+    }
+
+    fn fused_call(m: &impl ProcessParamJacobian<f64>) -> (f64, f64, f64) {
+        let (mut x1, mut f, mut g) = ([0.0], Mat::<f64>::zeros(1, 1), Mat::<f64>::zeros(1, 1));
+        m.predict_with_jacobians(&[2.0], &[0.5], &[], 1.0, &mut x1, f.as_mut(), g.as_mut())
+            .unwrap();
+        (x1[0], f[(0, 0)], g[(0, 0)])
+    }
+
+    #[test]
+    fn a_boxed_or_borrowed_model_keeps_its_fused_call_and_hints() {
+        // Box<dyn Model>, as built from a configuration file, &M and Arc<M>:
+        // each must reach the model's own fused call, not the default's
+        // three calls, and report its own hints.
+        let boxed: Box<dyn Model<f64>> = Box::new(Counting::default());
+        assert_eq!(fused_call(&boxed), (1.0, 0.5, 2.0));
+        assert!(boxed.writes_every_jacobian_entry());
+        let plain = Counting::default();
+        assert_eq!(fused_call(&&plain), (1.0, 0.5, 2.0));
+        let shared = std::sync::Arc::new(Counting::default());
+        assert_eq!(fused_call(&shared), (1.0, 0.5, 2.0));
+        assert!(shared.writes_every_jacobian_entry());
+        assert_eq!((plain.fused.get(), plain.separate.get()), (1, 0));
+        assert_eq!((shared.fused.get(), shared.separate.get()), (1, 0));
+
+        let constant: Box<dyn ParameterProcess<f64>> = Box::new(ConstantParameters);
+        assert!(constant.is_constant());
+        assert!(ParameterProcess::<f64>::is_constant(&&ConstantParameters));
+    }
+}
