@@ -299,6 +299,69 @@ pub fn check_parameter_process_jacobians<T: Scalar, P: ParameterProcessJacobian<
     })
 }
 
+/// Checks the two Jacobians of a state-only model (`∂f/∂x`, `∂h/∂x`): the
+/// checker for models without parameters, which implement neither
+/// [`ProcessParamJacobian`] nor [`MeasurementParamJacobian`] (for a model
+/// with parameters, [`check_model_jacobians`] checks all four).
+///
+/// ```
+/// use kalman::{Dims, Measurement, MeasurementJacobian, Process, ProcessJacobian, Result};
+/// use kalman::{Tolerance, check_state_model_jacobians};
+/// use kalman::faer::MatMut;
+/// /// A pendulum, x = [angle, rate], observed by sin(angle).
+/// struct Pendulum;
+/// impl Process<f64> for Pendulum {
+///     fn dims(&self) -> Dims { Dims::states(2) }
+///     fn predict(&self, x: &[f64], _: &[f64], _: &[f64], dt: f64, o: &mut [f64]) -> Result<()> {
+///         o[0] = x[0] + dt * x[1];
+///         o[1] = x[1] - dt * 9.81 * x[0].sin();
+///         Ok(())
+///     }
+/// }
+/// impl ProcessJacobian<f64> for Pendulum {
+///     fn df_dx(&self, x: &[f64], _: &[f64], _: &[f64], dt: f64, mut f: MatMut<'_, f64>) -> Result<()> {
+///         f[(0, 0)] = 1.0;
+///         f[(0, 1)] = dt;
+///         f[(1, 0)] = -dt * 9.81 * x[0].cos();
+///         f[(1, 1)] = 1.0;
+///         Ok(())
+///     }
+/// }
+/// impl Measurement<f64> for Pendulum {
+///     fn measurement_dim(&self) -> usize { 1 }
+///     fn measure(&self, x: &[f64], _: &[f64], y: &mut [f64]) -> Result<()> {
+///         y[0] = x[0].sin();
+///         Ok(())
+///     }
+/// }
+/// impl MeasurementJacobian<f64> for Pendulum {
+///     fn dh_dx(&self, x: &[f64], _: &[f64], mut h: MatMut<'_, f64>) -> Result<()> {
+///         h[(0, 0)] = x[0].cos();
+///         Ok(())
+///     }
+/// }
+/// let report = check_state_model_jacobians(&Pendulum, &[0.3, -0.2], &[], 0.01, Tolerance::default())?;
+/// assert!(report.passed(), "{report}");
+/// assert_eq!(report.comparisons.len(), 2);
+/// # Ok::<(), kalman::KalmanError>(())
+/// ```
+pub fn check_state_model_jacobians<T: Scalar, M>(
+    model: &M,
+    x: &[T],
+    u: &[T],
+    dt: T,
+    tol: Tolerance,
+) -> Result<JacobianReport>
+where
+    M: ProcessJacobian<T> + MeasurementJacobian<T> + ?Sized,
+{
+    let mut report = check_process_jacobian(model, x, &[], u, dt, tol)?;
+    report
+        .comparisons
+        .extend(check_measurement_jacobian(model, x, &[], tol)?.comparisons);
+    Ok(report)
+}
+
 /// Checks all four model Jacobians (`∂f/∂x`, `∂f/∂θ`, `∂h/∂x`, `∂h/∂θ`).
 pub fn check_model_jacobians<T: Scalar, M>(
     model: &M,
@@ -327,4 +390,80 @@ where
         .comparisons
         .extend(check_measurement_param_jacobian(model, x, theta, tol)?.comparisons);
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Dims, Measurement, Process};
+    use faer::MatMut;
+
+    /// A pendulum observed by sin(angle), its ∂f/∂x written with a sign
+    /// error in entry (1, 0) when `wrong`.
+    struct Pendulum {
+        wrong: bool,
+    }
+    impl Process<f64> for Pendulum {
+        fn dims(&self) -> Dims {
+            Dims::states(2)
+        }
+        fn predict(&self, x: &[f64], _: &[f64], _: &[f64], dt: f64, o: &mut [f64]) -> Result<()> {
+            o[0] = x[0] + dt * x[1];
+            o[1] = x[1] - dt * 9.81 * x[0].sin();
+            Ok(())
+        }
+    }
+    impl ProcessJacobian<f64> for Pendulum {
+        fn df_dx(
+            &self,
+            x: &[f64],
+            _: &[f64],
+            _: &[f64],
+            dt: f64,
+            mut f: MatMut<'_, f64>,
+        ) -> Result<()> {
+            let sign = if self.wrong { 1.0 } else { -1.0 };
+            f[(0, 0)] = 1.0;
+            f[(0, 1)] = dt;
+            f[(1, 0)] = sign * dt * 9.81 * x[0].cos();
+            f[(1, 1)] = 1.0;
+            Ok(())
+        }
+    }
+    impl Measurement<f64> for Pendulum {
+        fn measurement_dim(&self) -> usize {
+            1
+        }
+        fn measure(&self, x: &[f64], _: &[f64], y: &mut [f64]) -> Result<()> {
+            y[0] = x[0].sin();
+            Ok(())
+        }
+    }
+    impl MeasurementJacobian<f64> for Pendulum {
+        fn dh_dx(&self, x: &[f64], _: &[f64], mut h: MatMut<'_, f64>) -> Result<()> {
+            h[(0, 0)] = x[0].cos();
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn the_state_model_checker_finds_a_wrong_entry_of_a_model_without_parameters() {
+        let x = [0.3, -0.2];
+        let tol = Tolerance::default();
+        let good =
+            check_state_model_jacobians(&Pendulum { wrong: false }, &x, &[], 0.01, tol).unwrap();
+        assert!(good.passed(), "{good}");
+        let bad =
+            check_state_model_jacobians(&Pendulum { wrong: true }, &x, &[], 0.01, tol).unwrap();
+        assert!(!bad.passed());
+        let failed: Vec<_> = bad.comparisons.iter().filter(|c| !c.passed()).collect();
+        assert_eq!(failed.len(), 1, "{bad}");
+        let w = failed[0].worst.unwrap();
+        assert_eq!((w.row, w.col), (1, 0));
+        // The numeric entry is the true derivative −Δt g cos(x₀).
+        assert!(
+            (w.numeric + 0.01 * 9.81 * 0.3_f64.cos()).abs() < 1e-8,
+            "{bad}"
+        );
+    }
 }

@@ -13,7 +13,7 @@
 //!   windowed χ² test) and [`chi_square_mean_bounds`] for NIS/NEES tests;
 //! - checkpoints that serialise the whole filter and resume bit for bit;
 //! - [`NumericJacobians`] for models without analytic Jacobians and a
-//!   [Jacobian checker](check_model_jacobians) for models with them.
+//!   [Jacobian checker](check_model_jacobians) for models with them ([`check_state_model_jacobians`] for models without parameters).
 //!
 //! Models implement small capability traits ([`Process`],
 //! [`ProcessJacobian`], [`Measurement`], ...; see [`model`]) and are generic
@@ -44,6 +44,7 @@ pub mod numeric;
 pub mod scalar;
 pub mod small;
 mod update;
+pub mod white_noise;
 
 pub use faer;
 
@@ -62,7 +63,7 @@ pub use estimator::ParameterEstimator;
 pub use jacobian_check::{
     JacobianComparison, JacobianReport, Tolerance, WorstEntry, check_measurement_jacobian,
     check_measurement_param_jacobian, check_model_jacobians, check_parameter_process_jacobians,
-    check_process_jacobian, check_process_param_jacobian,
+    check_process_jacobian, check_process_param_jacobian, check_state_model_jacobians,
 };
 pub use joint_ekf::{Augmented, JointEkf, JointEkfConfig};
 pub use model::{
