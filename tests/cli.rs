@@ -1011,6 +1011,25 @@ fn default_profile_run(seed: u64) -> Vec<(f64, f64, f64, f64)> {
             assert!(w["np_per_mm_std"].as_f64().unwrap() > 0.0);
             let vis = w["visited_amplitude_mm"].as_array().unwrap();
             assert!(vis[0].as_f64().unwrap() < vis[1].as_f64().unwrap());
+            // A lost track (the displacement estimate beyond the 12 mm
+            // histogram) is said in the note and on stderr.
+            let lost = vis[1].as_f64().unwrap() >= 11.95;
+            let name = ["leading", "trailing"][i - 1];
+            assert_eq!(
+                w["note"].is_string(),
+                lost,
+                "seed {seed} w{i}: {}",
+                w["note"]
+            );
+            assert_eq!(
+                stderr(&o).contains(&format!("warning: {name} wheelset: ")),
+                lost,
+                "{}",
+                stderr(&o)
+            );
+            if lost {
+                assert!(w["note"].as_str().unwrap().contains("lost track"));
+            }
             let cf = w["conicity_function"].as_array().unwrap();
             assert_eq!(cf.len(), 11);
             assert_eq!(cf[0]["amplitude_mm"], 1.0);

@@ -49,6 +49,9 @@ pub struct EstimateSummary {
     /// The contact model the estimator ran (`profile` by default when the
     /// track geometry is given, else `linear`).
     pub contact: ContactModel,
+    /// Per wheelset, why the conicity is not determined or should be read
+    /// with care (profile contact; [`crate::io::profile_note`]).
+    pub notes: [Option<String>; 2],
 }
 
 /// The sample period from the first interval of the time column: the
@@ -101,6 +104,11 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
         summary.conicity[1],
         summary.diverging_steps
     );
+    for (name, note) in ["leading", "trailing"].iter().zip(&summary.notes) {
+        if let Some(note) = note {
+            eprintln!("warning: {name} wheelset: {note}");
+        }
+    }
     Ok(())
 }
 
@@ -283,6 +291,7 @@ pub fn estimate_with_summary(
         conicity: estimator.conicity(),
         diverging_steps: 0,
         contact: config.estimator.contact,
+        notes: [None, None],
     };
     let (first_time, first_distance) = (first.time_s, first.distance_m);
     let mut previous = first;
@@ -332,8 +341,11 @@ pub fn estimate_with_summary(
     }
     summary.conicity = estimator.conicity();
     writer.finish()?;
+    let json = summarise(&estimator)?;
+    for (note, w) in summary.notes.iter_mut().zip(&json.wheelsets) {
+        note.clone_from(&w.note);
+    }
     if let Some(path) = summary_json {
-        let json = summarise(&estimator)?;
         let text = serde_json::to_string_pretty(&json).map_err(|e| ToolError::Failed {
             context: format!("{}: summary", path.display()),
             source: models_rail::RailError::invalid("summary", e.to_string()),

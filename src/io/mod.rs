@@ -16,5 +16,7 @@ pub use fields::{FieldValue, fmt_f64, parse_number};
 pub use measurements::{
     DISTANCE_COLUMN, MeasurementReader, MeasurementRow, REQUIRED_MEASUREMENT_COLUMNS,
 };
-pub use summary::{CurvePoint, DeltaRPoint, EstimateSummaryJson, WheelsetSummary, summarise};
+pub use summary::{
+    CurvePoint, DeltaRPoint, EstimateSummaryJson, WheelsetSummary, profile_note, summarise,
+};
 pub use track_geometry::{TrackGeometryTable, parse_track_geometry, read_track_geometry};

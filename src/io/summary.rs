@@ -57,6 +57,46 @@ pub struct WheelsetSummary {
     pub conicity_function: Vec<CurvePoint>,
     /// Δr at −6 … 6 mm, every 0.5 mm.
     pub delta_r: Vec<DeltaRPoint>,
+    /// Why the value is missing (`null` in the JSON) or should be read
+    /// with care; `null` when neither ([`profile_note`]).
+    pub note: Option<String>,
+}
+
+/// The percentile of the visited displacement (mm) that means "beyond the
+/// estimator's histogram": the estimate left the rails' range.
+const LOST_TRACK_MM: f64 = 11.95;
+
+/// The note of a profile estimate: why tanγe(3 mm) is not determined, or
+/// that the filter lost track on the way (the estimated displacement
+/// relative to the rails beyond 11.9 mm on more than 0.5 % of the steps).
+///
+/// ```
+/// use conicity::io::profile_note;
+/// assert!(profile_note(f64::NAN, [3.0, 12.0]).unwrap().contains("not determined"));
+/// assert!(profile_note(0.17, [3.0, 12.0]).unwrap().contains("lost track"));
+/// assert_eq!(profile_note(0.17, [3.0, 5.5]), None);
+/// ```
+pub fn profile_note(tan_gamma_e_3mm: f64, visited_amplitude_mm: [f64; 2]) -> Option<String> {
+    let lost = visited_amplitude_mm[1] >= LOST_TRACK_MM;
+    let lost_text = "the estimated displacement relative to the rails was beyond 11.9 mm on \
+                     more than 0.5 % of the steps: the filter lost track";
+    if !tan_gamma_e_3mm.is_finite() {
+        let mut note = "tanγe(3 mm) not determined: the estimated Δr gives no kinematic \
+                        oscillation of 3 mm amplitude (EN 15302)"
+            .to_string();
+        if lost {
+            note.push_str("; ");
+            note.push_str(lost_text);
+        }
+        Some(note)
+    } else if lost {
+        Some(format!(
+            "{lost_text} at least once; the value comes from the Δr learnt while on track: \
+             judge it by its σ"
+        ))
+    } else {
+        None
+    }
 }
 
 /// The summary.
@@ -89,6 +129,7 @@ pub fn summarise(estimator: &ConicityEstimator) -> Result<EstimateSummaryJson> {
                     np_per_mm: Some(w.np_per_mm.value),
                     np_per_mm_std: Some(w.np_per_mm.std),
                     visited_amplitude_mm: Some(w.visited_amplitude_mm),
+                    note: profile_note(w.tan_gamma_e_3mm.value, w.visited_amplitude_mm),
                     conicity_function: w
                         .conicity_function
                         .iter()
@@ -122,6 +163,7 @@ pub fn summarise(estimator: &ConicityEstimator) -> Result<EstimateSummaryJson> {
                     np_per_mm: None,
                     np_per_mm_std: None,
                     visited_amplitude_mm: None,
+                    note: None,
                     conicity_function: CURVE_AMPLITUDES_MM
                         .iter()
                         .map(|&a| CurvePoint {
