@@ -39,6 +39,7 @@ pub mod estimator;
 pub mod jacobian_check;
 pub mod joint_ekf;
 mod linalg;
+pub mod linear_model;
 pub mod model;
 pub mod numeric;
 pub mod scalar;
@@ -66,6 +67,7 @@ pub use jacobian_check::{
     check_process_jacobian, check_process_param_jacobian, check_state_model_jacobians,
 };
 pub use joint_ekf::{Augmented, JointEkf, JointEkfConfig};
+pub use linear_model::LinearModel;
 pub use model::{
     ConstantParameters, Dims, Measurement, MeasurementJacobian, MeasurementParamJacobian, Model,
     ParameterProcess, ParameterProcessJacobian, Process, ProcessJacobian, ProcessParamJacobian,
