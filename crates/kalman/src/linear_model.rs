@@ -45,9 +45,9 @@ impl<T: Scalar> LinearModel<T> {
     /// The model `x_k = F x_{k−1}`, `y_k = H x_k` (no inputs).
     ///
     /// # Errors
-    /// [`KalmanError::DimensionMismatch`](crate::KalmanError::DimensionMismatch)
+    /// [`KalmanError::DimensionMismatch`]
     /// if F is not square or H has not as many columns as F;
-    /// [`KalmanError::NonFinite`](crate::KalmanError::NonFinite) for a NaN
+    /// [`KalmanError::NonFinite`] for a NaN
     /// or infinite entry (its column-major index).
     pub fn new(f: Mat<T>, h: Mat<T>) -> Result<Self> {
         let n = f.nrows();
