@@ -633,18 +633,158 @@ mod tests {
         assert!(err.contains("conformal"), "{err}");
     }
 
+    /// Complete elliptic integrals K(m), E(m) by composite Simpson quadrature
+    /// of their definitions, ∫₀^{π/2} (1 − m sin²φ)^{∓1/2} dφ: a second
+    /// method beside the arithmetic–geometric mean of the code.
+    fn hand_elliptic_k_e(m: f64) -> (f64, f64) {
+        let n = 4000;
+        let h = std::f64::consts::FRAC_PI_2 / n as f64;
+        let (mut k, mut e) = (0.0, 0.0);
+        for i in 0..=n {
+            let w = if i == 0 || i == n {
+                1.0
+            } else if i % 2 == 1 {
+                4.0
+            } else {
+                2.0
+            };
+            let s = 1.0 - m * (i as f64 * h).sin().powi(2);
+            k += w / s.sqrt();
+            e += w * s.sqrt();
+        }
+        (k * h / 3.0, e * h / 3.0)
+    }
+
+    /// Hertz's ellipse by hand (Timoshenko & Goodier, *Theory of
+    /// Elasticity*, 3rd ed., §140): with relative curvatures A, B and
+    /// e² = 1 − (minor/major)², the larger over the smaller curvature is
+    /// [E/(1 − e²) − K] / (K − E), and
+    /// major³ = 3 N (K − E) / (2π E* e² · smaller curvature).
+    /// Returns (semi-axis along the larger curvature, along the smaller).
+    fn hand_hertz_semi_axes(n: f64, e_star: f64, curv_x: f64, curv_y: f64) -> (f64, f64) {
+        let (small, large) = (curv_x.min(curv_y), curv_x.max(curv_y));
+        let (mut lo, mut hi) = (1e-9, 1.0 - 1e-9);
+        for _ in 0..80 {
+            let m = 0.5 * (lo + hi);
+            let (k, e) = hand_elliptic_k_e(m);
+            if (e / (1.0 - m) - k) / (k - e) < large / small {
+                lo = m;
+            } else {
+                hi = m;
+            }
+        }
+        let m = 0.5 * (lo + hi);
+        let (k, e) = hand_elliptic_k_e(m);
+        let major = (3.0 * n * (k - e) / (2.0 * std::f64::consts::PI * e_star * m * small)).cbrt();
+        (major * (1.0 - m).sqrt(), major)
+    }
+
     #[test]
-    fn nominal_creep_coefficients_have_expected_order() {
+    fn nominal_creep_coefficients_match_a_hand_hertz_kalker_calculation() {
+        // The nominal contact, from first principles rather than the module's
+        // constants. Wheel load: (32000 + 2·2615)/8 + 1813/2 = 5560.25 kg per
+        // wheel, × 9.81 (DESIGN.md §6). Rolling radius 0.46 m. Wheel
+        // transverse radius from the S1002 polynomial of DESIGN.md §4
+        // (section B) at the rigid contact point S = 3.226 mm of the centred
+        // wheelset on 1:40 rails: R = (1 + F'²)^{3/2} / F'' (concave).
+        let load = 5560.25 * 9.81;
+        let b = [
+            0.0,
+            -3.358537058e-02,
+            1.565681624e-03,
+            -2.810427944e-05,
+            5.844240864e-08,
+            -1.562379023e-08,
+            5.309217349e-15,
+            -5.957839843e-12,
+            2.646656573e-13,
+        ];
+        let s: f64 = 3.226;
+        let d1: f64 = (1..9).map(|k| k as f64 * b[k] * s.powi(k as i32 - 1)).sum();
+        let d2: f64 = (2..9)
+            .map(|k| (k * (k - 1)) as f64 * b[k] * s.powi(k as i32 - 2))
+            .sum();
+        let wheel_r = -(1.0 + d1 * d1).powf(1.5) / d2 * 1e-3; // m, concave
+        assert!((wheel_r + 0.3873).abs() < 1e-4, "{wheel_r}");
+        let rail_r = 0.300; // 60E1 crown (R300), DESIGN.md §4
+        let (e_mod, nu) = (210e9, 0.3);
+        let e_star = e_mod / (2.0 * (1.0 - nu * nu));
+        let g = e_mod / (2.0 * (1.0 + nu));
+        let curv_x = 0.5 / 0.46; // rolling direction
+        let curv_y = 0.5 * (1.0 / wheel_r + 1.0 / rail_r); // across the rail
+        // The rolling direction is the more curved one: a is the minor axis.
+        let (a, b_axis) = hand_hertz_semi_axes(load, e_star, curv_x, curv_y);
+        // Sanity of the hand method against the published Hertz table
+        // (Timoshenko & Goodier §140): cos θ = (A − B)/(A + B) ≈ 0.486,
+        // θ = 60.9°, between the rows θ = 60° (m = 1.486, n = 0.717) and
+        // 65° (m = 1.378, n = 0.759); linear in θ: m = 1.467, n = 0.725.
+        let c = (3.0 * load / (4.0 * e_star * (curv_x + curv_y))).cbrt();
+        let theta = ((curv_x - curv_y) / (curv_x + curv_y)).acos().to_degrees();
+        let t = (theta - 60.0) / 5.0;
+        let (m_tab, n_tab) = (1.486 + t * (1.378 - 1.486), 0.717 + t * (0.759 - 0.717));
+        assert!((b_axis / c / m_tab - 1.0).abs() < 0.003, "m {}", b_axis / c);
+        assert!((a / c / n_tab - 1.0).abs() < 0.003, "n {}", a / c);
+        let g_ratio = a / b_axis; // ≈ 0.494
+        assert!((0.4..0.5).contains(&g_ratio), "a/b = {g_ratio}");
+
+        // Kalker's coefficients: J. J. Kalker, *Three-dimensional elastic
+        // bodies in rolling contact* (Kluwer, 1990), Table E.3 (the values of
+        // his 1967 thesis; also Iwnicki, *Handbook of Railway Vehicle
+        // Dynamics*, 2006, ch. 4), rows a/b = 0.4 and 0.5, columns
+        // ν = 0, 0.25, 0.5:
+        //   a/b = 0.4: C11 2.78 3.53 4.82 | C22 2.78 2.88 2.98 | C23 0.720 0.823 0.977
+        //   a/b = 0.5: C11 2.88 3.62 4.83 | C22 2.88 3.01 3.14 | C23 0.827 0.929 1.07
+        // Linear in a/b between the rows, then the quadratic through the
+        // three ν columns in C itself (the code interpolates 1/C; the two
+        // three-point rules agree within 0.3 % here, a two-column linear
+        // rule would put C11 1.3 % higher).
+        let rows = [
+            [
+                [2.78, 3.53, 4.82],
+                [2.78, 2.88, 2.98],
+                [0.720, 0.823, 0.977],
+            ],
+            [[2.88, 3.62, 4.83], [2.88, 3.01, 3.14], [0.827, 0.929, 1.07]],
+        ];
+        let t = (g_ratio - 0.4) / 0.1;
+        let lagrange = |v: [f64; 3]| {
+            let nodes = [0.0, 0.25, 0.5];
+            (0..3)
+                .map(|i| {
+                    let basis: f64 = (0..3)
+                        .filter(|&j| j != i)
+                        .map(|j| (nu - nodes[j]) / (nodes[i] - nodes[j]))
+                        .product();
+                    basis * v[i]
+                })
+                .sum::<f64>()
+        };
+        let coef =
+            |k: usize| lagrange([0, 1, 2].map(|j| (1.0 - t) * rows[0][k][j] + t * rows[1][k][j]));
+        let (c11, c22, c23) = (coef(0), coef(1), coef(2));
+        let ab = a * b_axis;
+        let f11 = g * ab * c11; // ≈ 12.73 MN
+        let f22 = g * ab * c22; // ≈ 10.09 MN
+        let f23 = g * ab.powf(1.5) * c23; // ≈ 20.30 kN m
+        println!(
+            "hand: a = {:.3} mm, b = {:.3} mm, C = {c11:.3}/{c22:.3}/{c23:.3}, \
+             f11 = {f11:.4e} N, f22 = {f22:.4e} N, f23 = {f23:.4e} N m",
+            a * 1e3,
+            b_axis * 1e3
+        );
+
         let f = nominal_creep_coefficients().unwrap();
-        let hertz = HertzContact::solve(&HertzContactInput::nominal_s1002_60e1()).unwrap();
-        // Lateral semi-axis longer than the longitudinal one: the S1002 tread
-        // and the R300 crown are close to conformal across the rail.
-        assert!(hertz.b_m > hertz.a_m);
-        assert!(f.f11_n > 5e6 && f.f11_n < 30e6, "{f:?}");
-        assert!(f.f22_n > 5e6 && f.f22_n < 30e6, "{f:?}");
-        assert!(f.f23_nm > 1e3 && f.f23_nm < 30e3, "{f:?}");
-        // C11 > C22 for a/b < 1 at ν > 0 (table), so f11 > f22.
-        assert!(f.f11_n > f.f22_n);
+        println!("code: {f:?}");
+        for (what, got, want) in [
+            ("f11", f.f11_n, f11),
+            ("f22", f.f22_n, f22),
+            ("f23", f.f23_nm, f23),
+        ] {
+            assert!(
+                (got / want - 1.0).abs() < 0.01,
+                "{what}: code {got:.5e} against the hand calculation {want:.5e}"
+            );
+        }
     }
 
     #[test]

@@ -363,9 +363,22 @@ mod tests {
         assert_eq!(p.c_sy_ns_per_m, 64e3);
         assert_eq!(p.l_w_m, 1.28);
         assert_eq!(p.b0_m, 0.75);
-        let creep = nominal_creep_coefficients().unwrap();
-        assert_eq!(p.f11_n, creep.f11_n);
-        assert_eq!(p.f23_nm, creep.f23_nm);
+        // The creep coefficients are those of the nominal S1002/60E1 contact:
+        // within 1 % of the hand Hertz–Kalker calculation of
+        // `contact::creep`'s test
+        // `nominal_creep_coefficients_match_a_hand_hertz_kalker_calculation`
+        // (f11 = 12.73 MN, f22 = 10.09 MN, f23 = 20.30 kN m; Kalker 1990,
+        // Table E.3, a/b = 0.494, ν = 0.3).
+        for (what, got, hand) in [
+            ("f11", p.f11_n, 12.73e6),
+            ("f22", p.f22_n, 10.09e6),
+            ("f23", p.f23_nm, 20.30e3),
+        ] {
+            assert!(
+                (got / hand - 1.0).abs() < 0.01,
+                "{what} = {got}, by hand {hand}"
+            );
+        }
         // Axle load ≈ 109 kN, the contact module's wheel load doubled.
         let w = p.axle_load_n();
         assert!((w - 2.0 * crate::contact::creep::DEFAULT_STATIC_WHEEL_LOAD_N).abs() < 1e-6);
