@@ -65,6 +65,34 @@ fn critical_speed_keeps_the_en14363_margin_over_250_kmh() {
     }
 }
 
+/// DESIGN.md §5: the linear model of the §6 vehicle with a yaw damper of
+/// 500 kNs/m and creep coefficients of the §6 table's order (f11 = f22 =
+/// 10 MN) has its critical speed at about 360 km/h for λ = 0.178 and 300 km/h
+/// for λ = 0.35. Those are values found outside this code (the quasi-static
+/// check of DESIGN.md); within 5 %.
+#[test]
+fn critical_speeds_are_those_of_design_section_5() {
+    let mut p = default_vehicle();
+    p.c_yaw_ns_per_m = 500e3;
+    p.f11_n = 10e6;
+    p.f22_n = 10e6;
+    let search = stability::CriticalSpeedSearch {
+        tolerance_mps: 0.1 / 3.6,
+        ..Default::default()
+    };
+    for (lam, design_kmh) in [(0.178, 360.0), (0.35, 300.0)] {
+        let vc = stability::critical_speed_mps(&p, lam, &search)
+            .unwrap()
+            .expect("unstable somewhere below 800 km/h")
+            * 3.6;
+        println!("λ = {lam}: critical speed {vc:.1} km/h (DESIGN.md §5: {design_kmh})");
+        assert!(
+            (vc / design_kmh - 1.0).abs() < 0.05,
+            "λ = {lam}: {vc:.1} km/h against DESIGN.md's {design_kmh}"
+        );
+    }
+}
+
 #[test]
 fn critical_speed_brackets_a_sign_change_of_the_growth_rate() {
     let p = default_vehicle();
