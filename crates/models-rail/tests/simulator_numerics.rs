@@ -31,17 +31,57 @@ fn worst_relative_difference(a: &[Sample], b: &[Sample]) -> (State, f64) {
     worst
 }
 
+/// Runs `s` at the RK4 substeps h, h/2, h/4 and returns the observed order
+/// of convergence log2(e(h)/e(h/2)), with e(h) the largest difference between
+/// the runs at h and h/2 (of any dynamic state, relative to its RMS), and
+/// e(h/2) that between h/2 and h/4.
+fn observed_order(what: &str, s: &mut Scenario, h: f64) -> (f64, f64, f64) {
+    let mut runs = Vec::new();
+    for k in 0..3 {
+        s.simulation.substep_s = h / f64::from(1 << k);
+        runs.push(run(s));
+    }
+    let (st1, e1) = worst_relative_difference(&runs[0], &runs[1]);
+    let (st2, e2) = worst_relative_difference(&runs[1], &runs[2]);
+    let order = (e1 / e2).log2();
+    eprintln!(
+        "{what}: h = {h:.2e} s: e(h) = {e1:.3e} ({st1:?}), e(h/2) = {e2:.3e} ({st2:?}), \
+         observed order {order:.2}"
+    );
+    (e1, e2, order)
+}
+
+/// The truth simulator's RK4 converges at its order: halving the substep
+/// divides the difference between successive runs by 2⁴ = 16 (observed
+/// order 4 ± 0.2). A first-order integrator (Euler), or an input held or
+/// evaluated at the wrong time inside the substep, gives order 1–2 here.
+///
+/// - Smooth input (no irregularity, a 1 mm initial offset): order 4 at the
+///   default substep (0.1 ms) and below.
+/// - Irregular tangent and the curve entry with its kinks in curvature:
+///   order 4 from the coarsest substep (1 ms, one per sample).
+/// - Irregular tangent at the default substep: the alignment is a cubic
+///   Hermite interpolant on a 0.05 m grid (`track::irregularity`), C¹ with
+///   jumps in its second derivative at the knots, so once the O(h⁴) error
+///   has fallen to about 1e-9 the knots' O(h³) share shows (observed
+///   3.2; the bound is 3). What matters there is the size: the difference
+///   from halving the default substep is below 1e-8 of each state's RMS.
 #[test]
-fn halving_the_step_changes_the_states_by_less_than_1e_3_of_their_rms() {
-    // Irregular tangent track (the estimator's main case), 3 s.
+fn rk4_converges_at_fourth_order() {
     let mut s = Scenario::paper("tangent-1in40").unwrap();
     s.duration_s = 3.0;
-    let coarse = run(&s);
-    s.simulation.substep_s /= 2.0;
-    let fine = run(&s);
-    let (st, rel) = worst_relative_difference(&coarse, &fine);
-    eprintln!("tangent: worst state {st:?}, max difference {rel:.2e} of its RMS");
-    assert!(rel < 1e-3, "{st:?}: {rel}");
+    let mut smooth = s.clone();
+    smooth.irregularity = None;
+    smooth.initial_state[State::YW1.index()] = 1e-3;
+    let (_, _, order) = observed_order("smooth tangent", &mut smooth, 1e-4);
+    assert!((3.8..4.2).contains(&order), "smooth tangent: order {order}");
+
+    // Irregular tangent track (the estimator's main case), 3 s.
+    let (_, _, order) = observed_order("tangent", &mut s, 1e-3);
+    assert!((3.8..4.2).contains(&order), "tangent: order {order}");
+    let (e_default, _, order) = observed_order("tangent", &mut s, 1e-4);
+    assert!(order > 3.0, "tangent at the default substep: order {order}");
+    assert!(e_default < 1e-8, "tangent: {e_default:e} of the RMS");
 
     // Curve entry with its kinks in curvature (linear contact), 450 m.
     let mut s = Scenario::paper("curves-s1002-1in40").unwrap();
@@ -50,12 +90,8 @@ fn halving_the_step_changes_the_states_by_less_than_1e_3_of_their_rms() {
     };
     s.start_distance_m = 450.0;
     s.duration_s = 450.0 / s.speed_mps;
-    let coarse = run(&s);
-    s.simulation.substep_s /= 2.0;
-    let fine = run(&s);
-    let (st, rel) = worst_relative_difference(&coarse, &fine);
-    eprintln!("curve entry: worst state {st:?}, max difference {rel:.2e} of its RMS");
-    assert!(rel < 1e-3, "{st:?}: {rel}");
+    let (_, _, order) = observed_order("curve entry", &mut s, 1e-3);
+    assert!((3.8..4.2).contains(&order), "curve entry: order {order}");
 }
 
 #[test]
