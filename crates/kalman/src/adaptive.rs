@@ -7,8 +7,9 @@
 //! - Measurement noise: `R_k = α R_{k−1} + (1 − α)(ε_k ε_kᵀ + H_k P_k⁺ H_kᵀ)`,
 //!   with `ε_k = y_k − h(x_k⁺)` the post-update residual. The covariance is
 //!   the *posterior* one: for the optimal gain `E[ε εᵀ] = R − H P⁺ Hᵀ`, so
-//!   this is the term that makes the rule unbiased (DESIGN.md writes `P⁻`;
-//!   see `docs/filters.md`).
+//!   this is the term that makes the rule unbiased (as DESIGN.md §3 writes
+//!   it; see `docs/filters.md`, checked by hand in
+//!   `crates/models-test/tests/adaptive_noise.rs`).
 //!
 //! Only the rows and columns of measurement components actually used in a
 //! step are adapted.
