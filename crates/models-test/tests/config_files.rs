@@ -1,7 +1,12 @@
 //! Models named in TOML and JSON configuration files (typetag) build and
 //! run in the generic filters.
 
-use kalman::{DualEkf, DualEkfConfig, Ekf, EkfConfig, ModelConfig, diag};
+use kalman::discretize::Rk4;
+use kalman::{DualEkf, DualEkfConfig, Ekf, EkfConfig, ModelConfig, ParamJacobianMode, diag};
+use models_test::VanDerPol;
+use models_test::simulate::simulate;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
 #[test]
 fn every_reference_model_builds_from_toml() {
@@ -35,27 +40,55 @@ fn every_reference_model_builds_from_toml() {
     }
 }
 
+/// The models named in a file are the models of the crate: the Van der Pol
+/// oscillator built from `model = "van_der_pol"` gives, step for step, the
+/// same bits in the dual EKF as `Rk4::new(VanDerPol)` built in code, and
+/// learns its μ from simulated data (truth 1.0, start 0.5); the constant
+/// velocity target from `model = "constant_velocity"` gives the Kalman
+/// step computed by hand.
 #[test]
 fn a_built_model_runs_in_the_filters() {
     let config: Box<dyn ModelConfig> = toml::from_str("model = \"van_der_pol\"").unwrap();
-    let model = config.build().unwrap();
-    let mut dual = DualEkf::new(
-        model,
-        DualEkfConfig::new(
-            vec![2.0, 0.0],
-            diag(&[0.1, 0.1]),
-            diag(&[1e-8, 1e-8]),
-            diag(&[1e-4]),
-            vec![0.5],
-            diag(&[1.0]),
-            diag(&[1e-8]),
-        ),
+    let dt = 0.01;
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let traj = simulate(
+        &Rk4::new(VanDerPol),
+        &[2.0, 0.0],
+        &[1.0],
+        dt,
+        3000,
+        &diag(&[1e-10, 1e-10]),
+        &diag(&[1e-4]),
+        |_| vec![],
+        &mut rng,
     )
     .unwrap();
-    for k in 0..100 {
-        dual.step(&[], 0.01, &[2.0 * (0.01 * k as f64).cos()])
-            .unwrap();
+    let dual_config = DualEkfConfig::new(
+        vec![2.0, 0.0],
+        diag(&[0.1, 0.1]),
+        diag(&[1e-8, 1e-8]),
+        diag(&[1e-4]),
+        vec![0.5],
+        diag(&[1.0]),
+        diag(&[1e-8]),
+    )
+    .with_param_jacobian(ParamJacobianMode::Recurrent);
+    let mut from_file = DualEkf::new(config.build().unwrap(), dual_config.clone()).unwrap();
+    let mut in_code = DualEkf::new(Rk4::new(VanDerPol), dual_config).unwrap();
+    for (k, y) in traj.measurements.iter().enumerate() {
+        from_file.step(&[], dt, y).unwrap();
+        in_code.step(&[], dt, y).unwrap();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(from_file.state()), bits(in_code.state()), "step {k}");
+        assert_eq!(bits(from_file.params()), bits(in_code.params()), "step {k}");
     }
+    let mu = from_file.params()[0];
+    println!("van der Pol from TOML: μ̂ = {mu:.4} (truth 1.0, start 0.5)");
+    assert!((mu - 1.0).abs() < 0.01, "μ̂ = {mu}");
+
+    // 1-D constant velocity, Δt = 1, x₀ = 0, P₀ = I, Q = 0, R = 1, y = 1:
+    // P⁻ = [2 1; 1 1], S = 3, K = [2/3, 1/3], x⁺ = [2/3, 1/3],
+    // P⁺ = [2/3 1/3; 1/3 2/3].
     let cv: Box<dyn ModelConfig> =
         toml::from_str("model = \"constant_velocity\"\nspatial_dims = 1").unwrap();
     let mut ekf = Ekf::new(
@@ -63,7 +96,16 @@ fn a_built_model_runs_in_the_filters() {
         EkfConfig::new(vec![0.0; 2], diag(&[1.0; 2]), diag(&[0.0; 2]), diag(&[1.0])),
     )
     .unwrap();
-    ekf.step(&[], 1.0, &[1.0]).unwrap();
+    let report = ekf.step(&[], 1.0, &[1.0]).unwrap();
+    let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+    assert!(close(report.nis, 1.0 / 3.0), "NIS {}", report.nis);
+    assert!(close(ekf.last_innovation_covariance()[(0, 0)], 3.0));
+    let x = ekf.state();
+    assert!(close(x[0], 2.0 / 3.0) && close(x[1], 1.0 / 3.0), "{x:?}");
+    let p = ekf.covariance();
+    for (i, j, want) in [(0, 0, 2.0 / 3.0), (0, 1, 1.0 / 3.0), (1, 1, 2.0 / 3.0)] {
+        assert!(close(p[(i, j)], want), "P[{i},{j}] = {}", p[(i, j)]);
+    }
 }
 
 #[test]
