@@ -445,34 +445,77 @@ fn assert_same_run(
     }
 }
 
+/// The hook the estimator builds its filters with chooses the fixed-size
+/// filters on the fast model tabulated for the sample period, for the 16-
+/// and the 18-state model: each run is bit for bit that of the
+/// `SmallDualEkf` / `SmallJointEkf` built here on
+/// `FastConicityModel::<N>::with_step(1e-3)` (the untabulated fast model or
+/// the general filter differ in the last bits), and its estimates are those
+/// of the general filter to 1e-12 at every step.
 #[test]
 fn the_estimator_hook_builds_the_fast_filters() {
-    // Every kind of filter builds through the hook and steps.
     let run = sensor_run();
-    for alignment in [AlignmentModel::Input, RECORDED] {
-        let n = model(alignment).state_dim();
-        let discrete = || DiscreteModel::new(model(alignment), Discretisation::Rk4);
-        let mut filters = [
-            fast::dual_filter(
-                discrete(),
-                RailParameterProcess::Constant,
-                dual_config(n, ParamJacobianMode::Recurrent, NoiseAdaptation::Fixed),
-                1e-3,
+    hook_checks::<16, 18>(AlignmentModel::Input, &run[..200]);
+    hook_checks::<18, 20>(RECORDED, &run[..200]);
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+fn hook_checks<const N: usize, const Z: usize>(
+    alignment: AlignmentModel,
+    run: &[([f64; 4], [f64; 2])],
+) {
+    let discrete = || DiscreteModel::new(model(alignment), Discretisation::Rk4);
+    let tabulated = || fast_model::<N>(alignment, true);
+    let constant = || RailParameterProcess::Constant;
+    let mut dual = dual_config(N, ParamJacobianMode::Recurrent, NoiseAdaptation::Fixed);
+    dual.p_x0 = diag(&vec![1e-4; N]);
+    let mut joint = joint_config(N);
+    joint.p_x0 = diag(&vec![1e-4; N]);
+    let mut hooked: [fast::BoxedFilter; 2] = [
+        fast::dual_filter(discrete(), constant(), dual.clone(), 1e-3).unwrap(),
+        fast::joint_filter(discrete(), constant(), joint.clone(), 1e-3).unwrap(),
+    ];
+    let mut by_hand: [Box<dyn ParameterEstimator<f64>>; 2] = [
+        Box::new(
+            SmallDualEkf::<f64, _, _, N, 2, 4>::with_parameter_process(
+                tabulated(),
+                constant(),
+                dual.clone(),
             )
             .unwrap(),
-            fast::joint_filter(
-                discrete(),
-                RailParameterProcess::Constant,
-                joint_config(n),
-                1e-3,
+        ),
+        Box::new(
+            SmallJointEkf::<f64, _, _, N, 2, Z, 4>::with_parameter_process(
+                tabulated(),
+                constant(),
+                joint.clone(),
             )
             .unwrap(),
-        ];
-        for f in filters.iter_mut() {
-            for (y, u) in &run[..50] {
-                f.step(u, 1e-3, y).unwrap();
-            }
-            assert_eq!(f.state().len(), n);
+        ),
+    ];
+    let mut general: [Box<dyn ParameterEstimator<f64>>; 2] = [
+        Box::new(DualEkf::with_parameter_process(discrete(), constant(), dual).unwrap()),
+        Box::new(JointEkf::with_parameter_process(discrete(), constant(), joint).unwrap()),
+    ];
+    for (k, (y, u)) in run.iter().enumerate() {
+        for (f, name) in [0, 1].into_iter().zip(["dual", "joint"]) {
+            hooked[f].step(u, 1e-3, y).unwrap();
+            by_hand[f].step(u, 1e-3, y).unwrap();
+            general[f].step(u, 1e-3, y).unwrap();
+            let tag = format!("hook, {name}, {N} states, step {k}");
+            assert_eq!(hooked[f].state().len(), N, "{tag}");
+            assert_eq!(bits(hooked[f].state()), bits(by_hand[f].state()), "{tag}");
+            assert_eq!(bits(hooked[f].params()), bits(by_hand[f].params()), "{tag}");
+            assert_eq!(
+                bits(&flat(hooked[f].state_covariance())),
+                bits(&flat(by_hand[f].state_covariance())),
+                "{tag}"
+            );
+            assert_close(&format!("{tag} x"), hooked[f].state(), general[f].state());
+            assert_close(&format!("{tag} θ"), hooked[f].params(), general[f].params());
         }
     }
 }
