@@ -13,8 +13,13 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 fn run(seconds: f64) -> (Scenario, Vec<Sample>) {
+    run_seed(seconds, Scenario::paper("tangent-1in40").unwrap().seed)
+}
+
+fn run_seed(seconds: f64, seed: u64) -> (Scenario, Vec<Sample>) {
     let mut scenario = Scenario::paper("tangent-1in40").unwrap();
     scenario.duration_s = seconds;
+    scenario.seed = seed;
     let samples = Simulator::new(&scenario)
         .unwrap()
         .skip(1)
@@ -170,14 +175,104 @@ fn a_bad_axle_box_accelerometer_is_flagged_on_its_wheelset_only() {
         "flagged steps of {counted}: clean {:?}, faulty {:?}; whole innovation: clean {}, faulty {}",
         flagged[0], flagged[1], whole_flagged[0], whole_flagged[1]
     );
-    // The faulty wheelset is flagged throughout and neither is flagged on
-    // clean data. The other wheelset shares the filter's state, which the
-    // bad sensor pulls a little: it may be flagged briefly, but for at most
-    // 1 % of the steps (this run: 5 of 4500).
+    // The faulty wheelset is flagged throughout. The other wheelset shares
+    // the filter's state, which the bad sensor pulls a little: it may be
+    // flagged briefly, but for at most 1 % of the steps (this run: 5 of
+    // 4500). (How often clean data are flagged is a rate, over seeds:
+    // `false_alarms_and_a_bad_sensor_over_eight_seeds`.)
     assert_eq!(flagged[1][0], counted);
     assert!(flagged[1][1] * 100 <= counted, "{:?}", flagged[1]);
-    assert_eq!(flagged[0], [0, 0]);
     // The whole-innovation test (the `diverging` column) sees the fault
     // too, without saying where.
-    assert_eq!(whole_flagged, [0, counted]);
+    assert_eq!(whole_flagged[1], counted);
+}
+
+/// Eight seeds (4001–4008, not used to tune anything), 30 s each. The
+/// estimator converges from its starting conicity (0.15) within 2–8 s,
+/// while its windows are flagged; on clean data it is then flagged on
+/// 0–3 % of the steps per seed and wheelset (pooled over the seeds from
+/// 10 s: 1.7 % leading, 1.3 % trailing), which is what the windowed test
+/// at 95 % two-sided confidence should do: its upper tail is 2.5 %. The
+/// pooled false-alarm rate must stay at or below that nominal level.
+///
+/// From 20 s on, the leading wheelset's accelerometer reads with ten
+/// times the noise the filter assumes (0.1 m/s²): a loose sensor mount.
+/// Once the fault fills a whole window, that wheelset is flagged on every
+/// step and on every seed, and so is the whole-innovation test (the
+/// `diverging` column). The other wheelset shares the filter's state,
+/// which the bad sensor pulls: over the eight seeds it is flagged on 2.6 %
+/// of those steps against 1.0 % on clean data (on one seed, 4003, on
+/// 8.2 % against 1.2 %); the excess, pooled, must stay below 2 % of the
+/// steps, a fiftieth of the faulty wheelset's.
+#[test]
+fn false_alarms_and_a_bad_sensor_over_eight_seeds() {
+    let window = 500;
+    let settle = 10_000;
+    let start = 20_000;
+    let mut false_alarms = [0usize; 2];
+    let mut clean_steps = 0usize;
+    // The other (trailing) wheelset after the fault: flagged steps on the
+    // clean and on the faulty data.
+    let mut other = [0usize; 2];
+    let mut fault_steps = 0usize;
+    for seed in 4001..=4008 {
+        let (scenario, samples) = run_seed(30.0, seed);
+        let mut clean = estimator(&scenario, window);
+        let mut faulty = estimator(&scenario, window);
+        let fault = Normal::new(0.0, 1.0).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut flagged = [[0usize; 2]; 2];
+        let mut whole_flagged = [0usize; 2];
+        let mut counted = 0;
+        for (k, s) in samples.iter().enumerate() {
+            let y = s.measurement.to_array();
+            let mut y_bad = y;
+            if k >= start {
+                y_bad[0] += fault.sample(&mut rng);
+            }
+            let c = clean.step_with_alignment(&y, s.truth.alignment_m).unwrap();
+            let f = faulty
+                .step_with_alignment(&y_bad, s.truth.alignment_m)
+                .unwrap();
+            if k >= settle {
+                clean_steps += 1;
+                for (n, flag) in false_alarms.iter_mut().zip(c.diverging_wheelset) {
+                    *n += usize::from(flag);
+                }
+            }
+            // Count once the fault fills a whole window.
+            if k >= start + window {
+                counted += 1;
+                for (counts, e) in flagged.iter_mut().zip([&c, &f]) {
+                    for (n, flag) in counts.iter_mut().zip(e.diverging_wheelset) {
+                        *n += usize::from(flag);
+                    }
+                }
+                for (n, e) in whole_flagged.iter_mut().zip([&c, &f]) {
+                    *n += usize::from(e.report.nis_window.is_some_and(|w| w.diverging()));
+                }
+            }
+        }
+        println!(
+            "seed {seed}: flagged steps of {counted} after the fault: clean {:?}, faulty {:?}; \
+             whole innovation: clean {}, faulty {}",
+            flagged[0], flagged[1], whole_flagged[0], whole_flagged[1]
+        );
+        assert_eq!(flagged[1][0], counted, "seed {seed}");
+        assert_eq!(whole_flagged[1], counted, "seed {seed}");
+        other[0] += flagged[0][1];
+        other[1] += flagged[1][1];
+        fault_steps += counted;
+    }
+    let rate = false_alarms.map(|n| n as f64 / clean_steps as f64);
+    println!("false alarms on clean data from 10 s: {rate:.4?} of the steps (nominal 0.025)");
+    for (i, r) in rate.iter().enumerate() {
+        assert!(*r <= 0.025, "wheelset {}: false-alarm rate {r}", i + 1);
+    }
+    let excess = (other[1] as f64 - other[0] as f64) / fault_steps as f64;
+    println!(
+        "the other wheelset after the fault: flagged {} (faulty data) against {} (clean) of {fault_steps}",
+        other[1], other[0]
+    );
+    assert!(excess < 0.02, "{excess}");
 }
