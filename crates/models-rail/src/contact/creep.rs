@@ -737,13 +737,11 @@ mod tests {
         // Linear in a/b between the rows, then the quadratic through the
         // three ν columns in C itself (the code interpolates 1/C; the two
         // three-point rules agree within 0.3 % here, a two-column linear
-        // rule would put C11 1.3 % higher).
+        // rule would put C11 1.3 % higher). 3.14 is a table value, not π.
+        #[allow(clippy::approx_constant)]
+        #[rustfmt::skip]
         let rows = [
-            [
-                [2.78, 3.53, 4.82],
-                [2.78, 2.88, 2.98],
-                [0.720, 0.823, 0.977],
-            ],
+            [[2.78, 3.53, 4.82], [2.78, 2.88, 2.98], [0.720, 0.823, 0.977]],
             [[2.88, 3.62, 4.83], [2.88, 3.01, 3.14], [0.827, 0.929, 1.07]],
         ];
         let t = (g_ratio - 0.4) / 0.1;
