@@ -399,13 +399,13 @@ forward_model_traits!(Box<M>, &M, std::sync::Arc<M>);
 mod tests {
     use super::*;
     use faer::Mat;
-    use std::cell::Cell;
+    use std::sync::atomic::{AtomicUsize, Ordering};
 
     /// x' = θ x with counters: which path the filter's call took.
     #[derive(Default)]
     struct Counting {
-        separate: Cell<usize>,
-        fused: Cell<usize>,
+        separate: AtomicUsize,
+        fused: AtomicUsize,
     }
     impl Process<f64> for Counting {
         fn dims(&self) -> Dims {
@@ -416,7 +416,7 @@ mod tests {
             }
         }
         fn predict(&self, x: &[f64], th: &[f64], _: &[f64], _: f64, o: &mut [f64]) -> Result<()> {
-            self.separate.set(self.separate.get() + 1);
+            self.separate.fetch_add(1, Ordering::Relaxed);
             o[0] = th[0] * x[0];
             Ok(())
         }
@@ -430,7 +430,7 @@ mod tests {
             _: f64,
             mut f: MatMut<'_, f64>,
         ) -> Result<()> {
-            self.separate.set(self.separate.get() + 1);
+            self.separate.fetch_add(1, Ordering::Relaxed);
             f[(0, 0)] = th[0];
             Ok(())
         }
@@ -444,7 +444,7 @@ mod tests {
             _: f64,
             mut g: MatMut<'_, f64>,
         ) -> Result<()> {
-            self.separate.set(self.separate.get() + 1);
+            self.separate.fetch_add(1, Ordering::Relaxed);
             g[(0, 0)] = x[0];
             Ok(())
         }
@@ -458,7 +458,7 @@ mod tests {
             mut f: MatMut<'_, f64>,
             mut g: MatMut<'_, f64>,
         ) -> Result<()> {
-            self.fused.set(self.fused.get() + 1);
+            self.fused.fetch_add(1, Ordering::Relaxed);
             o[0] = th[0] * x[0];
             f[(0, 0)] = th[0];
             g[(0, 0)] = x[0];
@@ -509,8 +509,20 @@ mod tests {
         let shared = std::sync::Arc::new(Counting::default());
         assert_eq!(fused_call(&shared), (1.0, 0.5, 2.0));
         assert!(shared.writes_every_jacobian_entry());
-        assert_eq!((plain.fused.get(), plain.separate.get()), (1, 0));
-        assert_eq!((shared.fused.get(), shared.separate.get()), (1, 0));
+        assert_eq!(
+            (
+                plain.fused.load(Ordering::Relaxed),
+                plain.separate.load(Ordering::Relaxed)
+            ),
+            (1, 0)
+        );
+        assert_eq!(
+            (
+                shared.fused.load(Ordering::Relaxed),
+                shared.separate.load(Ordering::Relaxed)
+            ),
+            (1, 0)
+        );
 
         let constant: Box<dyn ParameterProcess<f64>> = Box::new(ConstantParameters);
         assert!(constant.is_constant());
