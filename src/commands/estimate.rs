@@ -341,12 +341,19 @@ pub fn estimate_with_summary(
     }
     summary.conicity = estimator.conicity();
     writer.finish()?;
-    let json = summarise(&estimator)?;
-    for (note, w) in summary.notes.iter_mut().zip(&json.wheelsets) {
-        note.clone_from(&w.note);
+    // The notes come from the summary; without `--summary` a failure to
+    // evaluate it only loses the notes, it does not fail the estimate.
+    let json = match summary_json {
+        Some(_) => Some(summarise(&estimator)?),
+        None => summarise(&estimator).ok(),
+    };
+    if let Some(json) = &json {
+        for (note, w) in summary.notes.iter_mut().zip(&json.wheelsets) {
+            note.clone_from(&w.note);
+        }
     }
-    if let Some(path) = summary_json {
-        let text = serde_json::to_string_pretty(&json).map_err(|e| ToolError::Failed {
+    if let (Some(path), Some(json)) = (summary_json, &json) {
+        let text = serde_json::to_string_pretty(json).map_err(|e| ToolError::Failed {
             context: format!("{}: summary", path.display()),
             source: models_rail::RailError::invalid("summary", e.to_string()),
         })?;
