@@ -130,24 +130,35 @@ fn a_missing_sensor_sample_is_predicted_over() {
     }
 }
 
-#[test]
-fn a_bad_axle_box_accelerometer_is_flagged_on_its_wheelset_only() {
-    // The estimator converges from its starting conicity (0.15) in about
-    // 5 s, while every window is flagged; on this run the clean data are
-    // flagged again only around 10 s (on the trailing wheelset) and not at
-    // all after 11 s.
-    let (scenario, samples) = run(16.0);
-    let window = 500;
-    let mut clean = estimator(&scenario, window);
-    let mut faulty = estimator(&scenario, window);
-    // From 11 s on the leading wheelset's accelerometer reads with ten
-    // times the noise the filter assumes (0.1 m/s²): a loose sensor mount.
+/// Steps counted once a fault fills a whole window, and how many of them
+/// each run flagged: `flagged[run][wheelset]`, `whole_flagged[run]`
+/// (the whole-innovation test), run 0 clean, run 1 faulty.
+struct FaultCounts {
+    counted: usize,
+    flagged: [[usize; 2]; 2],
+    whole_flagged: [usize; 2],
+}
+
+/// Runs the estimator on clean data and on the same data with the leading
+/// wheelset's accelerometer given unit-variance noise from step `start`
+/// (ten times what the filter assumes), side by side; `each_clean` sees
+/// every clean step.
+fn clean_and_faulty(
+    scenario: &Scenario,
+    samples: &[Sample],
+    window: usize,
+    start: usize,
+    mut each_clean: impl FnMut(usize, &StepEstimate),
+) -> FaultCounts {
+    let mut clean = estimator(scenario, window);
+    let mut faulty = estimator(scenario, window);
     let fault = Normal::new(0.0, 1.0).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let start = 11_000;
-    let mut flagged = [[0usize; 2]; 2];
-    let mut whole_flagged = [0usize; 2];
-    let mut counted = 0;
+    let mut counts = FaultCounts {
+        counted: 0,
+        flagged: [[0; 2]; 2],
+        whole_flagged: [0; 2],
+    };
     for (k, s) in samples.iter().enumerate() {
         let y = s.measurement.to_array();
         let mut y_bad = y;
@@ -158,19 +169,38 @@ fn a_bad_axle_box_accelerometer_is_flagged_on_its_wheelset_only() {
         let f = faulty
             .step_with_alignment(&y_bad, s.truth.alignment_m)
             .unwrap();
+        each_clean(k, &c);
         // Count once the fault fills a whole window.
         if k >= start + window {
-            counted += 1;
-            for (counts, e) in flagged.iter_mut().zip([&c, &f]) {
-                for (n, flag) in counts.iter_mut().zip(e.diverging_wheelset) {
-                    *n += usize::from(flag);
+            counts.counted += 1;
+            for (n, e) in counts.flagged.iter_mut().zip([&c, &f]) {
+                for (m, flag) in n.iter_mut().zip(e.diverging_wheelset) {
+                    *m += usize::from(flag);
                 }
             }
-            for (n, e) in whole_flagged.iter_mut().zip([&c, &f]) {
+            for (n, e) in counts.whole_flagged.iter_mut().zip([&c, &f]) {
                 *n += usize::from(e.report.nis_window.is_some_and(|w| w.diverging()));
             }
         }
     }
+    counts
+}
+
+#[test]
+fn a_bad_axle_box_accelerometer_is_flagged_on_its_wheelset_only() {
+    // The estimator converges from its starting conicity (0.15) in about
+    // 5 s, while every window is flagged; on this run the clean data are
+    // flagged again only around 10 s (on the trailing wheelset) and not at
+    // all after 11 s.
+    let (scenario, samples) = run(16.0);
+    let window = 500;
+    // From 11 s on the leading wheelset's accelerometer reads with ten
+    // times the noise the filter assumes (0.1 m/s²): a loose sensor mount.
+    let FaultCounts {
+        counted,
+        flagged,
+        whole_flagged,
+    } = clean_and_faulty(&scenario, &samples, window, 11_000, |_, _| {});
     println!(
         "flagged steps of {counted}: clean {:?}, faulty {:?}; whole innovation: clean {}, faulty {}",
         flagged[0], flagged[1], whole_flagged[0], whole_flagged[1]
@@ -217,42 +247,18 @@ fn false_alarms_and_a_bad_sensor_over_eight_seeds() {
     let mut fault_steps = 0usize;
     for seed in 4001..=4008 {
         let (scenario, samples) = run_seed(30.0, seed);
-        let mut clean = estimator(&scenario, window);
-        let mut faulty = estimator(&scenario, window);
-        let fault = Normal::new(0.0, 1.0).unwrap();
-        let mut rng = ChaCha8Rng::seed_from_u64(7);
-        let mut flagged = [[0usize; 2]; 2];
-        let mut whole_flagged = [0usize; 2];
-        let mut counted = 0;
-        for (k, s) in samples.iter().enumerate() {
-            let y = s.measurement.to_array();
-            let mut y_bad = y;
-            if k >= start {
-                y_bad[0] += fault.sample(&mut rng);
-            }
-            let c = clean.step_with_alignment(&y, s.truth.alignment_m).unwrap();
-            let f = faulty
-                .step_with_alignment(&y_bad, s.truth.alignment_m)
-                .unwrap();
+        let FaultCounts {
+            counted,
+            flagged,
+            whole_flagged,
+        } = clean_and_faulty(&scenario, &samples, window, start, |k, c| {
             if k >= settle {
                 clean_steps += 1;
                 for (n, flag) in false_alarms.iter_mut().zip(c.diverging_wheelset) {
                     *n += usize::from(flag);
                 }
             }
-            // Count once the fault fills a whole window.
-            if k >= start + window {
-                counted += 1;
-                for (counts, e) in flagged.iter_mut().zip([&c, &f]) {
-                    for (n, flag) in counts.iter_mut().zip(e.diverging_wheelset) {
-                        *n += usize::from(flag);
-                    }
-                }
-                for (n, e) in whole_flagged.iter_mut().zip([&c, &f]) {
-                    *n += usize::from(e.report.nis_window.is_some_and(|w| w.diverging()));
-                }
-            }
-        }
+        });
         println!(
             "seed {seed}: flagged steps of {counted} after the fault: clean {:?}, faulty {:?}; \
              whole innovation: clean {}, faulty {}",
