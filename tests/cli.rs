@@ -952,6 +952,121 @@ fn estimate_default_config_on_profiled_wheels_is_accurate_and_summarised() {
     assert!(np_within >= 9, "Np within 0.01/mm on {np_within} of 10");
 }
 
+/// A recording at 160 km/h estimated with the default configuration (which
+/// says 250 km/h): the profile estimator takes the speed from the
+/// recording — its `speed_mps` column, or without one the `distance_m`
+/// column's speed — and gives what the run configured at 160 km/h gives.
+/// (Run at the configured 250 km/h, the same recording lost the trailing
+/// wheelset, NaN, and flagged divergence on 88 % of the steps.)
+#[test]
+fn estimate_follows_the_recordings_speed() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = dir.path().join("s160.toml");
+    std::fs::write(
+        &scenario,
+        "name = \"s1002-160\"\nspeed_kmh = 160.0\nseed = 3101\nduration_s = 40.0\n\
+         [[track.segments]]\ntype = \"tangent\"\nlength_m = 2500.0\n\
+         [track.irregularity]\nlevel = \"low\"\nmin_wavelength_m = 3.0\nmax_wavelength_m = 150.0\n\
+         [contact]\nmodel = \"profile\"\nwheel = \"s1002\"\nrail = \"60e1\"\ninclination = 40.0\ngauge_mm = 1435.0\n",
+    )
+    .unwrap();
+    let sim = dir.path().join("sim");
+    ok(&conicity(&["simulate", s(&scenario), "--out", s(&sim)]));
+    // The recording with and without a speed column.
+    let text = std::fs::read_to_string(sim.join("measurements.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let speed_col = header.iter().position(|h| *h == "speed_mps");
+    let (mut with_speed, mut without) = (String::new(), String::new());
+    for (k, line) in std::iter::once(header.join(",").as_str())
+        .chain(lines)
+        .enumerate()
+    {
+        let mut fields: Vec<&str> = line.split(',').collect();
+        if let Some(c) = speed_col {
+            fields.remove(c);
+        }
+        without += &fields.join(",");
+        without.push('\n');
+        let v = format!("{}", 160.0 / 3.6);
+        fields.push(if k == 0 { "speed_mps" } else { &v });
+        with_speed += &fields.join(",");
+        with_speed.push('\n');
+    }
+    let paths = [
+        dir.path().join("with_speed.csv"),
+        dir.path().join("without.csv"),
+    ];
+    std::fs::write(&paths[0], with_speed).unwrap();
+    std::fs::write(&paths[1], without).unwrap();
+    let (config, _keep) = config_file("speed_kmh = 160.0\n");
+    let run = |measurements: &Path, config: Option<&Path>| -> (Vec<(f64, f64)>, String) {
+        let out = dir.path().join("estimates.csv");
+        let summary = dir.path().join("summary.json");
+        let geometry = sim.join("track_geometry_recorded.csv");
+        let mut args = vec![
+            "estimate",
+            "--measurements",
+            s(measurements),
+            "--track-geometry",
+            s(&geometry),
+            "--out",
+            s(&out),
+            "--summary",
+            s(&summary),
+        ];
+        if let Some(c) = config {
+            args.extend(["--config", s(c)]);
+        }
+        let o = conicity(&args);
+        ok(&o);
+        let json: Value =
+            serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+        let w = (0..2)
+            .map(|i| {
+                let w = &json["wheelsets"][i];
+                (
+                    w["tan_gamma_e_3mm"].as_f64().unwrap_or(f64::NAN),
+                    w["tan_gamma_e_3mm_std"].as_f64().unwrap_or(f64::NAN),
+                )
+            })
+            .collect();
+        (w, format!("{}{}", stdout(&o), stderr(&o)))
+    };
+    let (reference, text) = run(&paths[1], Some(&config));
+    let truth = {
+        let (th, rows) = read_csv(&sim.join("truth.csv"));
+        [1, 2].map(|i| rows[0][column(&th, &format!("tan_gamma_e_3mm_true_{i}"))].unwrap())
+    };
+    let flagged = |text: &str| -> f64 {
+        let after = text.split("flagged divergence on ").nth(1).unwrap();
+        after.split(' ').next().unwrap().parse::<f64>().unwrap() / 40_000.0
+    };
+    for i in 0..2 {
+        let (est, _) = reference[i];
+        assert!(
+            (est - truth[i]).abs() <= (0.08 * truth[i]).max(0.015),
+            "reference w{i}: {est}"
+        );
+    }
+    // Issue 17's bound on the flagged fraction (this seed's reference run
+    // flags 5.0 %).
+    assert!(flagged(&text) < 0.10, "{text}");
+    for (what, path) in [("speed column", &paths[0]), ("distance column", &paths[1])] {
+        let (got, text) = run(path, None);
+        assert!(!text.contains("warning"), "{what}: {text}");
+        assert!(flagged(&text) < 0.10, "{what}: {text}");
+        for i in 0..2 {
+            let ((est, _), (want, sd)) = (got[i], reference[i]);
+            assert!(
+                (est - want).abs() <= 0.25 * sd,
+                "{what}, wheelset {}: {est} against {want} ± {sd} at the configured 160 km/h",
+                i + 1
+            );
+        }
+    }
+}
+
 /// One run of [`estimate_default_config_on_profiled_wheels_is_accurate_and_summarised`]:
 /// simulate, estimate with the defaults, check the summary against the
 /// last row, and return each wheelset's (estimate, σ, truth, Np).

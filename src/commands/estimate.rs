@@ -16,7 +16,7 @@ use std::path::Path;
 
 use models_rail::estimator::{
     AlignmentRecord, ConicityEstimator, ContactModel, EstimatorSetup, ParameterPrediction,
-    TrackGeometry,
+    SPEED_WINDOW_S, SpeedFromDistance, TrackGeometry,
 };
 
 use crate::cli::EstimateArgs;
@@ -164,14 +164,14 @@ pub fn estimate_with_summary(
     // that a recording without distances is reported as such.
     let uses_record = geometry != TrackGeometry::Unknown && table.is_some();
     let mut reader = MeasurementReader::open(measurements, uses_record)?;
-    if uses_record && !reader.has_distance() && !config.speed_explicit {
+    if uses_record && !reader.has_distance() && !reader.has_speed() && !config.speed_explicit {
         return Err(ToolError::input(
             measurements,
             1,
             Some(DISTANCE_COLUMN),
             "the header has no column `distance_m`, needed with a track geometry; \
-             or set `speed_kmh` (and `start_distance_m`) in the config for distance = \
-             start + speed × time",
+             or a `speed_mps` column, or set `speed_kmh` (and `start_distance_m`) in the \
+             config, for the distance integrated from the start",
         ));
     }
     let record = match (geometry, &table) {
@@ -235,11 +235,19 @@ pub fn estimate_with_summary(
         None => period_from_interval(second.time_s - first.time_s),
     };
 
-    let speed_mps = config.speed_mps();
+    let configured_mps = config.speed_mps();
+    let mut speed = RowSpeed::new(&reader, configured_mps, config.start_distance_m);
+    // The profile estimator follows the speed of every row; it starts at
+    // the first row's (the linear-contact filters run at the configured
+    // speed throughout).
+    let first_mps = match (config.estimator.contact, first.speed_mps) {
+        (ContactModel::Profile, Some(v)) => v,
+        _ => configured_mps,
+    };
     let l_w = config.vehicle.l_w_m;
     let setup = EstimatorSetup {
         vehicle: config.vehicle,
-        speed_mps,
+        speed_mps: first_mps,
         sample_period_s,
         conicity_function,
         alignment_record: record.clone(),
@@ -259,10 +267,6 @@ pub fn estimate_with_summary(
     )?;
     writer.write(first.time_s, &estimator, None)?;
 
-    let distance_of = |row: &MeasurementRow| {
-        row.distance_m
-            .unwrap_or(config.start_distance_m + speed_mps * row.time_s)
-    };
     let check_range = |row: &MeasurementRow, d: f64| -> Result<()> {
         if let Some(rec) = &record {
             let (lo, hi) = rec.range_m();
@@ -293,9 +297,10 @@ pub fn estimate_with_summary(
         contact: config.estimator.contact,
         notes: [None, None],
     };
-    let (first_time, first_distance) = (first.time_s, first.distance_m);
+    let mut previous_d = speed
+        .advance(&first)
+        .map_err(|e| row_error(measurements, &first, e))?;
     let mut previous = first;
-    let mut last_distance = first_distance;
     let mut next = Some(second);
     while let Some(row) = next {
         let interval = row.time_s - previous.time_s;
@@ -313,9 +318,14 @@ pub fn estimate_with_summary(
                 ),
             ));
         }
-        let d = distance_of(&row);
+        let d = speed
+            .advance(&row)
+            .map_err(|e| row_error(measurements, &row, e))?;
+        estimator
+            .set_speed_mps(speed.current_mps)
+            .map_err(|e| row_error(measurements, &row, e))?;
         check_range(&row, d)?;
-        let (d0, t0) = (distance_of(&previous), previous.time_s);
+        let (d0, t0) = (previous_d, previous.time_s);
         let gaps = whole as u64 - 1;
         for j in 1..=gaps {
             // Missing samples: prediction only, the distance interpolated.
@@ -335,7 +345,7 @@ pub fn estimate_with_summary(
         summary.steps += 1;
         writer.write(row.time_s, &estimator, Some(&e))?;
         summary.rows += 1;
-        last_distance = row.distance_m;
+        previous_d = d;
         previous = row;
         next = reader.next_row()?;
     }
@@ -360,20 +370,82 @@ pub fn estimate_with_summary(
         write_atomic(path, text.as_bytes())?;
     }
 
-    if let (Some(d0), Some(d1)) = (first_distance, last_distance) {
-        let run_time = previous.time_s - first_time;
-        let mean_speed = (d1 - d0) / run_time;
-        if run_time > 0.0 && ((mean_speed - speed_mps) / speed_mps).abs() > 0.05 {
-            eprintln!(
-                "estimate: warning: the distance column gives a mean speed of {:.1} km/h, the \
-                 configuration {:.1} km/h (set `speed_kmh` in {})",
-                mean_speed * 3.6,
-                config.speed_kmh,
-                config.name()
-            );
-        }
+    let (lo, hi) = speed.range_mps;
+    if !estimator.follows_speed() && (lo < 0.95 * configured_mps || hi > 1.05 * configured_mps) {
+        eprintln!(
+            "estimate: warning: the recording's speed ranges over {:.1} … {:.1} km/h, but \
+             the linear-contact filters run at the configured {:.1} km/h throughout (set \
+             `speed_kmh` in {}, or use the profile estimator, which follows the speed)",
+            lo * 3.6,
+            hi * 3.6,
+            config.speed_kmh,
+            config.name()
+        );
     }
     Ok(summary)
+}
+
+/// Each row's speed and distance: the `speed_mps` column where the file
+/// has it; else the distance column's speed over a trailing window
+/// ([`SpeedFromDistance`]); else the configured speed. The distance is the
+/// `distance_m` column, else integrated from the speed (trapezoids) from
+/// `start_distance_m + speed × first time`.
+struct RowSpeed {
+    from_distance: Option<SpeedFromDistance>,
+    /// The speed of the last row (m/s): the configured one until a row
+    /// gives another; held over a row whose fields are empty.
+    current_mps: f64,
+    start_distance_m: f64,
+    /// The distance (m), time (s) and speed (m/s) of the previous row, for
+    /// the integrated distance.
+    integrated: Option<(f64, f64, f64)>,
+    /// The lowest and highest row speed seen (m/s).
+    range_mps: (f64, f64),
+}
+
+impl RowSpeed {
+    fn new(reader: &MeasurementReader<std::fs::File>, configured_mps: f64, start_m: f64) -> Self {
+        let from_distance = (reader.has_distance() && !reader.has_speed())
+            .then(|| SpeedFromDistance::new(SPEED_WINDOW_S).expect("the default window is valid"));
+        Self {
+            from_distance,
+            current_mps: configured_mps,
+            start_distance_m: start_m,
+            integrated: None,
+            range_mps: (f64::INFINITY, 0.0),
+        }
+    }
+
+    /// The row's bogie distance (m), updating the current speed.
+    fn advance(&mut self, row: &MeasurementRow) -> models_rail::Result<f64> {
+        let v = match (row.speed_mps, &mut self.from_distance, row.distance_m) {
+            (Some(v), _, _) => Some(v),
+            (None, Some(w), Some(d)) => w.push(row.time_s, d)?,
+            _ => None,
+        };
+        if let Some(v) = v {
+            self.current_mps = v;
+            self.range_mps = (self.range_mps.0.min(v), self.range_mps.1.max(v));
+        }
+        let v = self.current_mps;
+        let d = match (row.distance_m, self.integrated) {
+            (Some(d), _) => d,
+            (None, None) => self.start_distance_m + v * row.time_s,
+            (None, Some((d0, t0, v0))) => d0 + 0.5 * (v0 + v) * (row.time_s - t0),
+        };
+        self.integrated = Some((d, row.time_s, v));
+        Ok(d)
+    }
+}
+
+/// An error of a row's speed or distance, located at its line and field.
+fn row_error(path: &Path, row: &MeasurementRow, e: models_rail::RailError) -> ToolError {
+    match e {
+        models_rail::RailError::InvalidParameter { field, message } => {
+            ToolError::input(path, row.line as usize, Some(&field), message)
+        }
+        other => step_error(path, row, row.time_s, other),
+    }
 }
 
 fn step_error(

@@ -3,7 +3,8 @@
 //!
 //! Header row, comma-separated, SI units; required columns
 //! [`REQUIRED_MEASUREMENT_COLUMNS`], optional `distance_m` (bogie centre,
-//! m); other columns are ignored. An empty sensor field is a missing
+//! m) and `speed_mps` (the vehicle's speed, m/s, positive); other columns
+//! are ignored. An empty sensor field is a missing
 //! sample. Time must be finite and strictly increasing.
 
 use std::fs::File;
@@ -26,6 +27,9 @@ pub const REQUIRED_MEASUREMENT_COLUMNS: [&str; 5] = [
 /// The optional distance column (bogie centre along the track, m).
 pub const DISTANCE_COLUMN: &str = "distance_m";
 
+/// The optional speed column (m/s).
+pub const SPEED_COLUMN: &str = "speed_mps";
+
 /// One data row.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MeasurementRow {
@@ -38,6 +42,9 @@ pub struct MeasurementRow {
     /// Bogie distance (m), if the file has the column and the field is not
     /// empty.
     pub distance_m: Option<f64>,
+    /// Speed (m/s, positive), if the file has the column and the field is
+    /// not empty.
+    pub speed_mps: Option<f64>,
 }
 
 /// A streaming reader of a measurement CSV.
@@ -61,6 +68,7 @@ pub struct MeasurementReader<R: Read> {
     record: csv::StringRecord,
     columns: [usize; 5],
     distance: Option<usize>,
+    speed: Option<usize>,
     require_distance: bool,
     previous_time_s: Option<f64>,
 }
@@ -113,12 +121,14 @@ impl<R: Read> MeasurementReader<R> {
             })?;
         }
         let distance = find(DISTANCE_COLUMN);
+        let speed = find(SPEED_COLUMN);
         Ok(MeasurementReader {
             path,
             reader,
             record: csv::StringRecord::new(),
             columns,
             distance,
+            speed,
             require_distance: want_distance,
             previous_time_s: None,
         })
@@ -127,6 +137,11 @@ impl<R: Read> MeasurementReader<R> {
     /// Whether rows carry the distance.
     pub fn has_distance(&self) -> bool {
         self.distance.is_some()
+    }
+
+    /// Whether rows carry the speed.
+    pub fn has_speed(&self) -> bool {
+        self.speed.is_some()
     }
 
     /// The file name used in errors.
@@ -186,12 +201,27 @@ impl<R: Read> MeasurementReader<R> {
             Some(c) => field(c, DISTANCE_COLUMN)?.number(),
             None => None,
         };
+        let speed_mps = match self.speed {
+            Some(c) => field(c, SPEED_COLUMN)?.number(),
+            None => None,
+        };
+        if let Some(v) = speed_mps
+            && v <= 0.0
+        {
+            return Err(ToolError::input(
+                &self.path,
+                line as usize,
+                Some(SPEED_COLUMN),
+                format!("speed {v} m/s: must be positive (the model's creep terms go as 1/v)"),
+            ));
+        }
         self.previous_time_s = Some(time_s);
         Ok(Some(MeasurementRow {
             line,
             time_s,
             sensors,
             distance_m,
+            speed_mps,
         }))
     }
 }
@@ -277,6 +307,27 @@ mod tests {
             e,
             "m.csv:2: field `distance_m`: empty; a number is required"
         );
+    }
+
+    #[test]
+    fn speed_is_read_when_present_and_must_be_positive() {
+        let text = format!("{HEADER},speed_mps\n0,1,2,3,4,69.4\n0.001,1,2,3,4,\n");
+        let rows = read_all(&text, false).unwrap();
+        assert_eq!(rows[0].speed_mps, Some(69.4));
+        assert_eq!(rows[1].speed_mps, None);
+        assert_eq!(
+            read_all(&format!("{HEADER}\n0,1,2,3,4\n"), false).unwrap()[0].speed_mps,
+            None
+        );
+        for bad in ["0", "-3"] {
+            let text = format!("{HEADER},speed_mps\n0,1,2,3,4,69\n0.001,1,2,3,4,{bad}\n");
+            let e = read_all(&text, false).unwrap_err().to_string();
+            assert!(
+                e.starts_with("m.csv:3: field `speed_mps`: speed")
+                    && e.contains("must be positive"),
+                "{e}"
+            );
+        }
     }
 
     #[test]

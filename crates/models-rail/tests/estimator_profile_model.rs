@@ -258,44 +258,101 @@ fn a_cone_without_contact_angle_force_is_the_linear_model() {
             0,
             &[Nuisance::CreepScale, Nuisance::ContactAngleRatio],
         );
-        let n = linear.state_dim();
-        let (l1, l2) = (0.178, 0.23);
-        let mut theta = profile.nominal_theta(l1);
-        let layout = profile.layout().clone();
-        let g = layout.grid();
-        for k in 0..g.len() {
-            theta[layout.knot_param(1, k).unwrap()] = 2.0 * l2 * g.y_mm(k);
-        }
-        theta[layout.nuisance_param(Nuisance::ContactAngleRatio).unwrap()] = 0.0;
-        let mut x = vec![0.0; n];
-        for (i, v) in x.iter_mut().enumerate() {
-            *v = 1e-3 * ((i as f64) * 0.7).sin();
-        }
-        x[1] = 2.3e-3;
-        x[5] = -3.1e-3;
-        let u = [4e-4, -2e-4];
-        let (mut d1, mut d2) = (vec![0.0; n], vec![0.0; n]);
-        linear.derivative(&x, &[l1, l2], &u, &mut d1).unwrap();
-        profile.derivative(&x, &theta, &u, &mut d2).unwrap();
-        for i in 0..n {
+        assert_cone_is_linear(&linear, &profile, &format!("alignment {which}"));
+    }
+}
+
+/// The model rebuilt for another speed (`at_speed`, as the estimator does
+/// when the recording's speed changes) is the linear model built directly
+/// at that speed, with the record error's correlation time scaled as a
+/// fixed correlation length (0.01 s at 250 km/h); and it is not the model
+/// at the old speed.
+#[test]
+fn the_model_at_another_speed_is_the_linear_model_built_at_that_speed() {
+    let p = VehicleParams::design_default().unwrap();
+    let v0 = 250.0 / 3.6;
+    for which in 0..3 {
+        let at_v0 = model(
+            which,
+            0.0,
+            0,
+            &[Nuisance::CreepScale, Nuisance::ContactAngleRatio],
+        );
+        for kmh in [120.0, 160.0, 249.0] {
+            let v = kmh / 3.6;
+            let alignment_at_v = match alignment(which) {
+                AlignmentModel::RecordedWithError { tau_s, sigma_m } => {
+                    AlignmentModel::RecordedWithError {
+                        tau_s: tau_s * v0 / v,
+                        sigma_m,
+                    }
+                }
+                other => other,
+            };
+            let linear = ConicityModel::new(&p, v, alignment_at_v).unwrap();
+            let profile = at_v0.at_speed(v).unwrap();
+            assert_eq!(profile.speed_mps(), v);
+            let what = format!("alignment {which}, {kmh} km/h");
+            assert_cone_is_linear(&linear, &profile, &what);
+            let old = ConicityModel::new(&p, v0, alignment(which)).unwrap();
             assert!(
-                (d1[i] - d2[i]).abs() <= 1e-9 * d1[i].abs().max(1e-3),
-                "alignment {which}, state {i}: {} vs {}",
-                d1[i],
-                d2[i]
-            );
-        }
-        let (mut y1, mut y2) = ([0.0; 4], [0.0; 4]);
-        linear.measure(&x, &[l1, l2], &mut y1).unwrap();
-        profile.set_measurement_alignment(u);
-        profile.measure(&x, &theta, &mut y2).unwrap();
-        for r in 0..4 {
-            assert!(
-                (y1[r] - y2[r]).abs() <= 1e-9 * y1[r].abs().max(1e-3),
-                "sensor {r}"
+                cone_vs_linear(&old, &profile, &what).is_err(),
+                "{what}: the model did not change with the speed"
             );
         }
     }
+    let m = model(2, 0.0, 2, &[]);
+    assert!(m.at_speed(-1.0).is_err() && m.at_speed(f64::NAN).is_err());
+    assert_eq!(m.at_speed(30.0).unwrap().state_dim(), m.state_dim());
+}
+
+fn assert_cone_is_linear(linear: &ConicityModel, profile: &ProfileConicityModel, what: &str) {
+    if let Err(e) = cone_vs_linear(linear, profile, what) {
+        panic!("{e}");
+    }
+}
+
+/// The first disagreement of the two models' derivative and sensors at a
+/// cone (λ 0.178 and 0.23) without contact-angle force, if any.
+fn cone_vs_linear(
+    linear: &ConicityModel,
+    profile: &ProfileConicityModel,
+    what: &str,
+) -> Result<(), String> {
+    let n = linear.state_dim();
+    let (l1, l2) = (0.178, 0.23);
+    let mut theta = profile.nominal_theta(l1);
+    let layout = profile.layout().clone();
+    let g = layout.grid();
+    for k in 0..g.len() {
+        theta[layout.knot_param(1, k).unwrap()] = 2.0 * l2 * g.y_mm(k);
+    }
+    theta[layout.nuisance_param(Nuisance::ContactAngleRatio).unwrap()] = 0.0;
+    let mut x = vec![0.0; n];
+    for (i, v) in x.iter_mut().enumerate() {
+        *v = 1e-3 * ((i as f64) * 0.7).sin();
+    }
+    x[1] = 2.3e-3;
+    x[5] = -3.1e-3;
+    let u = [4e-4, -2e-4];
+    let (mut d1, mut d2) = (vec![0.0; n], vec![0.0; n]);
+    linear.derivative(&x, &[l1, l2], &u, &mut d1).unwrap();
+    profile.derivative(&x, &theta, &u, &mut d2).unwrap();
+    for i in 0..n {
+        if (d1[i] - d2[i]).abs() > 1e-9 * d1[i].abs().max(1e-3) {
+            return Err(format!("{what}, state {i}: {} vs {}", d1[i], d2[i]));
+        }
+    }
+    let (mut y1, mut y2) = ([0.0; 4], [0.0; 4]);
+    linear.measure(&x, &[l1, l2], &mut y1).unwrap();
+    profile.set_measurement_alignment(u);
+    profile.measure(&x, &theta, &mut y2).unwrap();
+    for r in 0..4 {
+        if (y1[r] - y2[r]).abs() > 1e-9 * y1[r].abs().max(1e-3) {
+            return Err(format!("{what}, sensor {r}: {} vs {}", y1[r], y2[r]));
+        }
+    }
+    Ok(())
 }
 
 /// The smoothed Δr is the piecewise-linear one convolved with N(0, σ²):

@@ -1468,6 +1468,132 @@ impl<T: Scalar, M, const N: usize, const P: usize, const Z: usize, const MM: usi
         Ok(())
     }
 
+    /// Replaces the state process noise `Q_x` (N × N, finite, symmetric,
+    /// no negative diagonal entry: the checks of the configuration's
+    /// `q_x`), e.g. when a model's noise depends on a quantity that changes
+    /// during a run (a correlation length in metres is a correlation time
+    /// that changes with the running speed).
+    ///
+    /// # Errors
+    /// [`KalmanError::DimensionMismatch`] for a wrong size,
+    /// [`KalmanError::InvalidConfig`] naming `q_x` for a matrix that fails
+    /// the checks; the filter then keeps its `Q_x`.
+    /// See [`Self::replace_model`] for an example.
+    pub fn set_state_process_noise(&mut self, q_x: MatRef<'_, T>) -> Result<()> {
+        self.q_x = common::covariance::<T, N>("q_x", q_x, false)?;
+        Ok(())
+    }
+
+    /// Replaces the model, keeping the estimate, its covariance, the noise
+    /// and the diagnostics, and returns the previous model: for a model
+    /// whose coefficients change between steps by more than a parameter
+    /// can follow (a vehicle model at a new running speed). The fixed-size
+    /// filter caches nothing of the model, so the next step uses the new
+    /// one throughout.
+    ///
+    /// # Errors
+    /// [`KalmanError::InvalidConfig`] naming `model` if the new model's
+    /// numbers of states, parameters, inputs or measurements differ; the
+    /// filter then keeps its model.
+    ///
+    /// # Example
+    /// A gain that changes in the middle of a run: the filter that is told
+    /// follows it, the one that is not keeps a biased offset.
+    /// ```
+    /// use kalman::small::SmallStaticJointEkf;
+    /// # use kalman::{diag, Dims, JointEkfConfig, Measurement, MeasurementJacobian,
+    /// #              MeasurementParamJacobian, Process, ProcessJacobian, ProcessParamJacobian,
+    /// #              Result};
+    /// # use kalman::faer::MatMut;
+    /// # /// x' = g x + θ, y = x.
+    /// # struct Gain(f64);
+    /// # impl Process<f64> for Gain {
+    /// #     fn dims(&self) -> Dims { Dims { states: 1, params: 1, inputs: 0 } }
+    /// #     fn predict(&self, x: &[f64], th: &[f64], _: &[f64], _: f64, o: &mut [f64]) -> Result<()> {
+    /// #         o[0] = self.0 * x[0] + th[0];
+    /// #         Ok(())
+    /// #     }
+    /// # }
+    /// # impl ProcessJacobian<f64> for Gain {
+    /// #     fn df_dx(&self, _: &[f64], _: &[f64], _: &[f64], _: f64, mut f: MatMut<'_, f64>) -> Result<()> {
+    /// #         f[(0, 0)] = self.0;
+    /// #         Ok(())
+    /// #     }
+    /// # }
+    /// # impl ProcessParamJacobian<f64> for Gain {
+    /// #     fn df_dtheta(&self, _: &[f64], _: &[f64], _: &[f64], _: f64, mut g: MatMut<'_, f64>) -> Result<()> {
+    /// #         g[(0, 0)] = 1.0;
+    /// #         Ok(())
+    /// #     }
+    /// # }
+    /// # impl Measurement<f64> for Gain {
+    /// #     fn measurement_dim(&self) -> usize { 1 }
+    /// #     fn measure(&self, x: &[f64], _: &[f64], y: &mut [f64]) -> Result<()> {
+    /// #         y[0] = x[0];
+    /// #         Ok(())
+    /// #     }
+    /// # }
+    /// # impl MeasurementJacobian<f64> for Gain {
+    /// #     fn dh_dx(&self, _: &[f64], _: &[f64], mut h: MatMut<'_, f64>) -> Result<()> {
+    /// #         h[(0, 0)] = 1.0;
+    /// #         Ok(())
+    /// #     }
+    /// # }
+    /// # impl MeasurementParamJacobian<f64> for Gain {
+    /// #     fn dh_dtheta(&self, _: &[f64], _: &[f64], _: MatMut<'_, f64>) -> Result<()> { Ok(()) }
+    /// # }
+    /// let config = || JointEkfConfig::new(vec![0.0], diag(&[1.0]), diag(&[1e-6]), diag(&[1e-4]),
+    ///                                     vec![0.0], diag(&[1.0]), diag(&[0.0]));
+    /// type Filter = SmallStaticJointEkf<f64, Gain, 1, 1, 2, 1>;
+    /// let (mut told, mut untold) = (Filter::new(Gain(0.9), config())?, Filter::new(Gain(0.9), config())?);
+    /// let (theta, mut x) = (0.1, 0.0);
+    /// for k in 0..400 {
+    ///     let g = if k < 200 { 0.9 } else { 0.8 };
+    ///     if k == 200 {
+    ///         let old = told.replace_model(Gain(g))?;
+    ///         assert_eq!(old.0, 0.9);
+    ///         told.set_state_process_noise(diag(&[2e-6]).as_ref())?;
+    ///     }
+    ///     x = g * x + theta;
+    ///     told.step(&[], 1.0, &[x])?;
+    ///     untold.step(&[], 1.0, &[x])?;
+    /// }
+    /// assert!((told.params()[0] - theta).abs() < 1e-3);
+    /// // The other drifts towards what its model makes of x = θ/(1 − 0.8): θ = 0.05.
+    /// assert!((untold.params()[0] - theta).abs() > 0.02);
+    /// assert_eq!(told.state_process_noise()[(0, 0)], 2e-6);
+    /// # Ok::<(), kalman::KalmanError>(())
+    /// ```
+    pub fn replace_model(&mut self, model: M) -> Result<M>
+    where
+        M: crate::Process<T> + crate::Measurement<T>,
+    {
+        let dims = model.dims();
+        let now = self.model.dims();
+        if dims.states != now.states
+            || dims.params != now.params
+            || dims.inputs != now.inputs
+            || model.measurement_dim() != self.model.measurement_dim()
+        {
+            return Err(KalmanError::InvalidConfig {
+                field: "model",
+                message: format!(
+                    "the new model has {} states, {} parameters, {} inputs and {} measurements; \
+                     the filter's has {}, {}, {} and {}",
+                    dims.states,
+                    dims.params,
+                    dims.inputs,
+                    model.measurement_dim(),
+                    now.states,
+                    now.params,
+                    now.inputs,
+                    self.model.measurement_dim()
+                ),
+            });
+        }
+        Ok(std::mem::replace(&mut self.model, model))
+    }
+
     /// The state estimate (the first N components of z).
     pub fn state(&self) -> &[T] {
         &self.z[..N]
@@ -1885,5 +2011,109 @@ mod tests {
             // Both scans skipped columns most of the time.
             assert!(fewer_f > 300 && fewer_h > 300, "{fewer_f} {fewer_h}");
         }
+    }
+
+    /// One state, one parameter, `m` copies of the state measured.
+    #[derive(Debug)]
+    struct Copies(usize);
+
+    impl Process<f64> for Copies {
+        fn dims(&self) -> Dims {
+            Dims {
+                states: 1,
+                params: 1,
+                inputs: 0,
+            }
+        }
+        fn predict(&self, x: &[f64], th: &[f64], _: &[f64], _: f64, o: &mut [f64]) -> Result<()> {
+            o[0] = 0.5 * x[0] + th[0];
+            Ok(())
+        }
+    }
+    impl ProcessJacobian<f64> for Copies {
+        fn df_dx(
+            &self,
+            _: &[f64],
+            _: &[f64],
+            _: &[f64],
+            _: f64,
+            mut f: MatMut<'_, f64>,
+        ) -> Result<()> {
+            f[(0, 0)] = 0.5;
+            Ok(())
+        }
+    }
+    impl ProcessParamJacobian<f64> for Copies {
+        fn df_dtheta(
+            &self,
+            _: &[f64],
+            _: &[f64],
+            _: &[f64],
+            _: f64,
+            mut g: MatMut<'_, f64>,
+        ) -> Result<()> {
+            g[(0, 0)] = 1.0;
+            Ok(())
+        }
+    }
+    impl Measurement<f64> for Copies {
+        fn measurement_dim(&self) -> usize {
+            self.0
+        }
+        fn measure(&self, x: &[f64], _: &[f64], y: &mut [f64]) -> Result<()> {
+            y.fill(x[0]);
+            Ok(())
+        }
+    }
+    impl MeasurementJacobian<f64> for Copies {
+        fn dh_dx(&self, _: &[f64], _: &[f64], mut h: MatMut<'_, f64>) -> Result<()> {
+            for i in 0..self.0 {
+                h[(i, 0)] = 1.0;
+            }
+            Ok(())
+        }
+    }
+    impl MeasurementParamJacobian<f64> for Copies {
+        fn dh_dtheta(&self, _: &[f64], _: &[f64], _: MatMut<'_, f64>) -> Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_model_or_process_noise_of_another_size_is_refused_and_the_filter_keeps_its_own() {
+        let config = JointEkfConfig::new(
+            vec![0.0],
+            diag(&[1.0]),
+            diag(&[1e-6]),
+            diag(&[1e-4]),
+            vec![0.0],
+            diag(&[1.0]),
+            diag(&[0.0]),
+        );
+        let mut f = SmallStaticJointEkf::<f64, Copies, 1, 1, 2, 1>::new(Copies(1), config).unwrap();
+        let err = f.replace_model(Copies(2)).unwrap_err();
+        assert!(
+            matches!(&err, KalmanError::InvalidConfig { field: "model", message } if message.contains("2 measurements")),
+            "{err}"
+        );
+        assert_eq!(f.model().0, 1);
+        f.step(&[], 1.0, &[1.0]).unwrap();
+        let before = f.state_process_noise()[(0, 0)];
+        assert!(matches!(
+            f.set_state_process_noise(diag(&[1e-6, 1e-6]).as_ref()),
+            Err(KalmanError::DimensionMismatch { what: "q_x", .. })
+        ));
+        for bad in [diag(&[-1e-6]), diag(&[f64::NAN])] {
+            assert!(matches!(
+                f.set_state_process_noise(bad.as_ref()),
+                Err(KalmanError::InvalidConfig { field: "q_x", .. })
+            ));
+        }
+        assert_eq!(f.state_process_noise()[(0, 0)], before);
+        // A replacement of the right size takes effect at the next step:
+        // x' = 0.5 x + θ predicts 0.5 x + θ whatever the model's history.
+        let old = f.replace_model(Copies(1)).unwrap();
+        assert_eq!(old.0, 1);
+        f.predict(&[], 1.0).unwrap();
     }
 }

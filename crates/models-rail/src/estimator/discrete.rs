@@ -33,6 +33,14 @@ impl<M: ContinuousProcess<f64>> DiscreteModel<M> {
         }
     }
 
+    /// How the model is discretised.
+    pub fn discretisation(&self) -> Discretisation {
+        match self {
+            Self::Euler(_) => Discretisation::Euler,
+            Self::Rk4(_) => Discretisation::Rk4,
+        }
+    }
+
     /// The continuous model.
     pub fn continuous(&self) -> &M {
         match self {

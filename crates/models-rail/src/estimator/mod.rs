@@ -19,6 +19,7 @@ pub mod profile_prior;
 pub mod record_filter;
 pub mod run;
 pub mod service;
+pub mod speed_from_distance;
 mod step_table;
 pub mod track_input;
 
@@ -34,7 +35,8 @@ pub use experiment::{
 pub use model::{AlignmentModel, ConicityModel, N_MEASUREMENTS, alignment_error_index};
 pub use parameter_process::{RailParameterProcess, SmoothConicity};
 pub use profile_config::{ContactModel, ProfileSettings};
-pub use profile_estimator::{ProfileEstimator, ProfileStep, WheelsetProfile};
+pub use profile_estimator::{ProfileEstimator, ProfileStep, SPEED_TOLERANCE, WheelsetProfile};
 pub use profile_functional::Reported;
 pub use run::{ConicityEstimator, EstimatorSetup, StepEstimate};
+pub use speed_from_distance::{SPEED_WINDOW_S, SpeedFromDistance};
 pub use track_input::{AlignmentRecord, RecordErrorModel};

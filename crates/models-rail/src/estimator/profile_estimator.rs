@@ -77,6 +77,13 @@ macro_rules! with_filter {
     };
 }
 
+/// The relative change of the running speed after which
+/// [`ProfileEstimator::set_speed_mps`] rebuilds the model (0.1 %): the
+/// creep damping then is off by at most 0.1 % and v²κ by 0.2 %, far inside
+/// what is known of the creep coefficients (±30 %), and a run from 160 to
+/// 250 km/h rebuilds it about 450 times (ln(250/160)/0.001).
+pub const SPEED_TOLERANCE: f64 = 1e-3;
+
 /// Bins of the visited-displacement histogram (0.1 mm over 0–12 mm).
 const HISTOGRAM_BINS: usize = 120;
 const HISTOGRAM_BIN_MM: f64 = 0.1;
@@ -199,6 +206,11 @@ pub struct ProfileEstimator {
     filter: Filter,
     n: usize,
     dt: f64,
+    /// The running speed the model is built for (m/s).
+    speed_mps: f64,
+    /// The diagonal of the state process noise (the record errors' entries
+    /// depend on the speed).
+    q_x: Vec<f64>,
     geometry: TrackGeometry,
     /// The sensors' and centring rows' noise variances.
     r_base: [f64; MM],
@@ -307,11 +319,12 @@ impl ProfileEstimator {
         let c = settings.centring_sd_mm * 1e-3;
         let r_base = [sa * sa, sa * sa, sg * sg, sa * sa, c * c, c * c];
         let p_x0 = diag(&p0);
+        let q_x = diag(&q);
         let window = (config.nis_window > 0).then(|| NisWindowConfig::new(config.nis_window));
         let mut jc = JointEkfConfig::new(
             vec![0.0; n],
             p_x0,
-            diag(&q),
+            q_x,
             diag(&r_base),
             theta0,
             p_theta0,
@@ -350,6 +363,8 @@ impl ProfileEstimator {
             filter,
             n,
             dt,
+            speed_mps: v,
+            q_x: q,
             geometry: config.track_geometry,
             r_base,
             r_now: diag(&r_base),
@@ -376,6 +391,68 @@ impl ProfileEstimator {
         with_filter!(&mut est.filter, f => f.set_frozen_params(&frozen))?;
         est.refresh()?;
         Ok(est)
+    }
+
+    /// Tells the estimator the running speed (m/s) for the steps that
+    /// follow: the model is rebuilt at it ([`ProfileConicityModel::at_speed`])
+    /// when it differs by more than [`SPEED_TOLERANCE`] from the speed the
+    /// model was last built for, keeping the estimate, its covariance and
+    /// the schedule; the record errors' process noise follows their
+    /// correlation time. Returns whether the model was rebuilt.
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`] unless `speed_mps` is positive and
+    /// finite; the estimator is then unchanged.
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::estimator::{EstimatorConfig, EstimatorSetup, ProfileEstimator, TrackGeometry};
+    /// use models_rail::simulator::Scenario;
+    /// let scenario = Scenario::paper("tangent-1in40")?;
+    /// let config = EstimatorConfig { track_geometry: TrackGeometry::Exact, ..Default::default() };
+    /// let mut est = ProfileEstimator::new(&config, EstimatorSetup::for_scenario(&scenario))?;
+    /// assert_eq!(est.speed_mps(), 250.0 / 3.6);
+    /// assert!(!est.set_speed_mps(250.05 / 3.6)?); // within 0.1 %: kept
+    /// assert!(est.set_speed_mps(160.0 / 3.6)?);
+    /// assert_eq!(est.speed_mps(), 160.0 / 3.6);
+    /// assert!(est.set_speed_mps(0.0).is_err());
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
+    pub fn set_speed_mps(&mut self, speed_mps: f64) -> Result<bool> {
+        if !(speed_mps.is_finite() && speed_mps > 0.0) {
+            return Err(RailError::invalid(
+                "speed_mps",
+                format!("must be positive and finite, got {speed_mps}"),
+            ));
+        }
+        if (speed_mps - self.speed_mps).abs() <= SPEED_TOLERANCE * self.speed_mps {
+            return Ok(false);
+        }
+        let model = with_filter!(&self.filter, f => {
+            let m = f.model();
+            DiscreteModel::new(m.continuous().at_speed(speed_mps)?, m.discretisation())
+        });
+        let mut q_x = self.q_x.clone();
+        if let AlignmentModel::RecordedWithError { tau_s, sigma_m } = model.continuous().alignment()
+        {
+            for i in 0..2 {
+                q_x[alignment_error_index(i)] =
+                    sigma_m * sigma_m * (1.0 - (-2.0 * self.dt / tau_s).exp());
+            }
+        }
+        let q = diag(&q_x);
+        with_filter!(&mut self.filter, f => {
+            f.set_state_process_noise(q.as_ref())?;
+            f.replace_model(model)?;
+        });
+        self.q_x = q_x;
+        self.speed_mps = speed_mps;
+        Ok(true)
+    }
+
+    /// The running speed the model is built for (m/s).
+    pub fn speed_mps(&self) -> f64 {
+        self.speed_mps
     }
 
     /// One step with the four sensors `[a_w1, a_w2, ω_b, a_b]` (NaN =

@@ -591,6 +591,8 @@ impl Affine {
 /// ```
 #[derive(Debug, Clone)]
 pub struct ProfileConicityModel {
+    /// The vehicle the model was built for (kept for [`Self::at_speed`]).
+    params: VehicleParams,
     layout: ProfileLayout,
     /// A (n × n) affine in the scale factors; no conicity term.
     a: Affine,
@@ -734,6 +736,7 @@ impl ProfileConicityModel {
         h.base[(2, State::DPSIB.index())] = 1.0;
         h.base[(2, State::KAPPA.index())] = -speed_mps;
         Ok(Self {
+            params: *params,
             creep: layout.nuisance_param(Nuisance::CreepScale),
             angle: layout.nuisance_param(Nuisance::ContactAngleRatio),
             inverse_mass: layout.nuisance_param(Nuisance::WheelsetInverseMass),
@@ -802,6 +805,55 @@ impl ProfileConicityModel {
         self.centring = Centring::LowPass { tau_s, first: n0 };
         *self.scaled.get_mut() = Scaled::empty();
         Ok(self)
+    }
+
+    /// The same model at running speed `speed_mps` (m/s): every entry that
+    /// depends on the speed recomputed (the creep damping ∝ 1/v, the
+    /// centrifugal v²κ, the gyro's vκ, DESIGN.md §3; the record error's
+    /// correlation time, which is its correlation length over the speed),
+    /// everything else as built (the centring prior keeps its time
+    /// constant). A recording whose speed varies is estimated by swapping
+    /// in the model at each new speed ([`kalman::small::SmallStaticJointEkf::replace_model`]).
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`] unless `speed_mps` is positive and
+    /// finite.
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::estimator::AlignmentModel;
+    /// use models_rail::estimator::profile_model::{KnotGrid, ProfileConicityModel, ProfileLayout};
+    /// use models_rail::vehicle::VehicleParams;
+    /// let layout = ProfileLayout::new(KnotGrid::uniform(6.0, 0.5)?, vec![])?;
+    /// let p = VehicleParams::design_default()?;
+    /// let at_250 = ProfileConicityModel::new(&p, 250.0 / 3.6, AlignmentModel::Input, layout.clone())?;
+    /// let at_160 = at_250.at_speed(160.0 / 3.6)?;
+    /// assert_eq!(at_160.speed_mps(), 160.0 / 3.6);
+    /// assert!(at_250.at_speed(0.0).is_err());
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
+    pub fn at_speed(&self, speed_mps: f64) -> Result<Self> {
+        if !(speed_mps.is_finite() && speed_mps > 0.0) {
+            return Err(RailError::invalid(
+                "speed_mps",
+                format!("must be positive and finite, got {speed_mps}"),
+            ));
+        }
+        let alignment = match self.alignment {
+            AlignmentModel::RecordedWithError { tau_s, sigma_m } => {
+                AlignmentModel::RecordedWithError {
+                    tau_s: tau_s * self.speed_mps / speed_mps,
+                    sigma_m,
+                }
+            }
+            other => other,
+        };
+        let model = Self::new(&self.params, speed_mps, alignment, self.layout.clone())?;
+        Ok(match self.centring {
+            Centring::None => model,
+            Centring::Rows => model.with_centring_rows(),
+            Centring::LowPass { tau_s, .. } => model.with_centring_states(tau_s)?,
+        })
     }
 
     /// The parameter layout.

@@ -598,6 +598,57 @@ impl ConicityEstimator {
         }
     }
 
+    /// Tells the estimator the running speed (m/s) for the steps that
+    /// follow. The profile estimator rebuilds its model at it when it has
+    /// changed by more than 0.1 % ([`ProfileEstimator::set_speed_mps`]);
+    /// the linear-contact filters run at the setup's speed throughout
+    /// (their step tables are built for one speed) and only check the
+    /// value: [`follows_speed`](Self::follows_speed) says which.
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`] unless `speed_mps` is positive and
+    /// finite.
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::estimator::{ConicityEstimator, ContactModel, EstimatorConfig, EstimatorSetup, TrackGeometry};
+    /// use models_rail::simulator::Scenario;
+    /// let setup = EstimatorSetup::for_scenario(&Scenario::paper("tangent-1in40")?);
+    /// let profile = EstimatorConfig {
+    ///     contact: ContactModel::Profile,
+    ///     track_geometry: TrackGeometry::Exact,
+    ///     ..Default::default()
+    /// };
+    /// let mut est = ConicityEstimator::new(&profile, setup.clone())?;
+    /// est.set_speed_mps(160.0 / 3.6)?;
+    /// assert!(est.follows_speed());
+    /// assert!(est.set_speed_mps(f64::NAN).is_err());
+    /// let linear = EstimatorConfig { contact: ContactModel::Linear, ..profile };
+    /// assert!(!ConicityEstimator::new(&linear, setup)?.follows_speed());
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
+    pub fn set_speed_mps(&mut self, speed_mps: f64) -> Result<()> {
+        match &mut self.inner {
+            Inner::Linear(_) => {
+                if !(speed_mps.is_finite() && speed_mps > 0.0) {
+                    return Err(RailError::invalid(
+                        "speed_mps",
+                        format!("must be positive and finite, got {speed_mps}"),
+                    ));
+                }
+                Ok(())
+            }
+            Inner::Profile(p) => p.estimator.set_speed_mps(speed_mps).map(|_| ()),
+        }
+    }
+
+    /// Whether the model follows the speed given with
+    /// [`set_speed_mps`](Self::set_speed_mps) (the profile estimator) or
+    /// runs at the setup's speed (the linear-contact filters).
+    pub fn follows_speed(&self) -> bool {
+        matches!(self.inner, Inner::Profile(_))
+    }
+
     /// The conicity estimate: λ with linear contact, tanγe(3 mm) with
     /// profile contact.
     pub fn conicity(&self) -> [f64; 2] {
