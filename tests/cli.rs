@@ -826,10 +826,15 @@ fn simulate_with_a_delta_r_table_writes_the_truth_conicity_and_the_truth_vehicle
         "no staging left"
     );
     let (header, rows) = read_csv(&out.join("truth.csv"));
-    let n = header.len();
+    // Adjacent, after the secant conicities (columns are only appended).
+    let n = column(&header, "tan_gamma_e_3mm_true_1");
     assert_eq!(
-        &header[n - 2..],
-        ["tan_gamma_e_3mm_true_1", "tan_gamma_e_3mm_true_2"]
+        &header[n - 1..n + 2],
+        [
+            "secant_conicity_2",
+            "tan_gamma_e_3mm_true_1",
+            "tan_gamma_e_3mm_true_2"
+        ]
     );
     assert_eq!(rows.len(), 301);
     // The EN 15302 kinematic value of the table, the same every row.
@@ -838,7 +843,7 @@ fn simulate_with_a_delta_r_table_writes_the_truth_conicity_and_the_truth_vehicle
         .unwrap()
         .tan_gamma_e;
     for r in &rows {
-        for v in &r[n - 2..] {
+        for v in &r[n..n + 2] {
             assert!((v.unwrap() - want).abs() < 1e-9, "{v:?} vs {want}");
         }
     }

@@ -1,6 +1,8 @@
 //! `conicity simulate SCENARIO.toml --out DIR`: the truth run of a scenario
 //! file, its CSVs (DESIGN.md §8; docs/simulator.md) and the truth vehicle
-//! (`vehicle_truth.toml`).
+//! (`vehicle_truth.toml`). Speed profiles (`[[speed]]`), sensor biases and
+//! a track record in error (`[recording] offset_m`, `scale_error`) are the
+//! scenario's (docs/simulator.md).
 //!
 //! The files are written into a staging directory inside `DIR` and renamed
 //! into place when the run is complete, so an interrupted run leaves no
@@ -42,8 +44,21 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         written.push(target);
     }
     let _ = std::fs::remove_dir(&staging);
+    // With a speed profile, say the range of speeds the run covers.
+    let speeds = if scenario.speed.is_empty() {
+        String::new()
+    } else {
+        let (lo, hi) = scenario
+            .speed
+            .iter()
+            .map(|s| s.end_speed_mps)
+            .fold((scenario.speed_mps, scenario.speed_mps), |(lo, hi), v| {
+                (lo.min(v), hi.max(v))
+            });
+        format!(", {:.0}–{:.0} km/h", lo * 3.6, hi * 3.6)
+    };
     eprintln!(
-        "simulated `{}`: {} samples ({:.1} s at {} Hz) into {}",
+        "simulated `{}`: {} samples ({:.1} s at {} Hz{speeds}) into {}",
         scenario.name,
         files.samples,
         scenario.duration_s,

@@ -29,7 +29,8 @@ fn files_have_the_contract_columns_and_round_trip_bit_for_bit() {
             "accel_wheelset2_mps2",
             "gyro_bogie_radps",
             "accel_bogie_mps2",
-            "distance_m"
+            "distance_m",
+            "speed_mps"
         ]
     );
     let t = header(&files.truth);
@@ -75,7 +76,11 @@ fn files_have_the_contract_columns_and_round_trip_bit_for_bit() {
     // Extended (DESIGN.md §8: extend, do not rename or reorder).
     assert_eq!(
         &t[28..],
-        ["tan_gamma_e_3mm_true_1", "tan_gamma_e_3mm_true_2"]
+        [
+            "tan_gamma_e_3mm_true_1",
+            "tan_gamma_e_3mm_true_2",
+            "speed_mps"
+        ]
     );
     let g = header(&files.track_geometry_recorded);
     assert_eq!(

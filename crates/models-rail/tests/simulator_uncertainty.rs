@@ -19,14 +19,25 @@ fn fnv(bytes: &[u8]) -> u64 {
     h
 }
 
-/// The first 28 columns of the truth CSV (those it had before the
-/// tanγe(3 mm) columns were added).
-fn truth_28(path: &Path) -> String {
+/// The first `n` columns of a CSV file, one line each.
+fn first_columns(path: &Path, n: usize) -> String {
     std::fs::read_to_string(path)
         .unwrap()
         .lines()
-        .map(|l| l.split(',').take(28).collect::<Vec<_>>().join(",") + "\n")
+        .map(|l| l.split(',').take(n).collect::<Vec<_>>().join(",") + "\n")
         .collect()
+}
+
+/// The first 28 columns of the truth CSV (those it had before the
+/// tanγe(3 mm) columns were added).
+fn truth_28(path: &Path) -> String {
+    first_columns(path, 28)
+}
+
+/// The first 6 columns of the measurement CSV (those it had before
+/// `speed_mps` was added).
+fn measurements_6(path: &Path) -> String {
+    first_columns(path, 6)
 }
 
 struct TempDir(PathBuf);
@@ -105,9 +116,9 @@ fn zero_sigma_is_the_nominal_vehicle_and_the_run_of_before_bit_for_bit() {
             }
             let out = dir.path().join(format!("{name}-{with_table}"));
             let files = simulate_to_dir(&s, &out).unwrap();
-            let m = std::fs::read(&files.measurements).unwrap();
+            let m = measurements_6(&files.measurements);
             assert_eq!(
-                fnv(&m),
+                fnv(m.as_bytes()),
                 measurements_hash,
                 "{name} (table {with_table}): measurements changed"
             );

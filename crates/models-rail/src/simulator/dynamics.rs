@@ -2,8 +2,11 @@
 //! force, independent of the estimator's matrices in [`crate::vehicle::linear`].
 //!
 //! Each body sees the track at its own position: the leading wheelset at
-//! s_b + l_w, the trailing one at s_b − l_w (so 2 l_w / v later), bogie and
-//! half carbody at the bogie centre s_b. For wheelset i (s₁ = +1, s₂ = −1),
+//! s_b(t) + l_w, the trailing one at s_b(t) − l_w (so 2 l_w / v later at
+//! constant speed; with a speed profile the delay is the exact time the
+//! bogie takes for those 2 l_w), bogie and half carbody at the bogie centre
+//! s_b(t). The speed v is the bogie's at the instant, v(t) = v(s_b(t)) of the
+//! [`super::speed::SpeedProfile`], wherever it appears (creepages, v²κ, vκ). For wheelset i (s₁ = +1, s₂ = −1),
 //! with y_rel,i = y_wi − y_irr,i its displacement relative to the rails:
 //!
 //! ```text
@@ -36,12 +39,21 @@
 //!   of the uncompensated centrifugal force);
 //! - in a clothoid the track frame's yaw acceleration −v² κ' appears as the
 //!   inertial moment I v² κ' on each body (≈ 8 N m on a wheelset; zero in
-//!   tangents and arcs).
+//!   tangents and arcs); with a speed profile the frame's yaw rate vκ also
+//!   changes with the speed, and the moment is I (v² κ' + v̇ κ) (v̇ κ is
+//!   0.3 N m on a wheelset accelerating at 0.9 m/s² in the 2850 m arc).
+//!
+//! The longitudinal acceleration v̇ enters only there, through the
+//! kinematics of the track frame: the lateral model has no traction or
+//! braking forces, no longitudinal creep saturation and no load transfer
+//! or pitch, so accelerating changes the lateral dynamics only through the
+//! instantaneous v.
 //!
 //! Accelerometers read the specific force (contact and suspension forces
 //! over the mass), `ÿ − (v²κ − gφ)` at the body's own κ, φ (DESIGN.md §2);
 //! the gyro reads `ψ̇_b − v κ_b`.
 
+use super::speed::SpeedProfile;
 use crate::track::{AlignmentTable, TrackLayout};
 use crate::vehicle::{N_DYNAMIC, VehicleParams};
 
@@ -72,8 +84,9 @@ pub(crate) struct Evaluation {
 #[derive(Debug, Clone)]
 pub(crate) struct TruthModel {
     pub p: VehicleParams,
-    pub speed_mps: f64,
-    pub start_distance_m: f64,
+    /// The bogie's distance and speed over time (DESIGN.md §5 runs at a
+    /// constant speed; a profile for service-like recordings).
+    pub speed: SpeedProfile,
     pub layout: TrackLayout,
     pub alignment: Option<AlignmentTable>,
     pub contact: ContactLaw,
@@ -85,37 +98,45 @@ pub(crate) struct TruthModel {
 impl TruthModel {
     pub fn new(
         p: VehicleParams,
-        speed_mps: f64,
-        start_distance_m: f64,
+        speed: SpeedProfile,
         layout: TrackLayout,
         alignment: Option<AlignmentTable>,
         contact: ContactLaw,
     ) -> Self {
+        let speed_ref = &speed;
         let mut break_times_s: Vec<f64> = [p.l_w_m, -p.l_w_m, 0.0]
             .iter()
             .flat_map(|&offset| {
                 layout
                     .breakpoints_m()
                     .into_iter()
-                    .map(move |b| (b - offset - start_distance_m) / speed_mps)
+                    .map(move |b| speed_ref.time_at_distance_s(b - offset))
             })
             .collect();
+        // Where the speed law changes: dv/dt jumps, so a step must not
+        // straddle that either.
+        break_times_s.extend(speed.change_times_s());
         break_times_s.sort_by(f64::total_cmp);
         TruthModel {
             break_times_s,
             axle_load_n: p.axle_load_n(),
             p,
-            speed_mps,
-            start_distance_m,
+            speed,
             layout,
             alignment,
             contact,
         }
     }
 
-    /// Distance of the bogie centre at `t_s`.
+    /// Distance of the bogie centre at `t_s` (m): exact, the closed form
+    /// of the speed profile.
     pub fn bogie_distance_m(&self, t_s: f64) -> f64 {
-        self.start_distance_m + self.speed_mps * t_s
+        self.speed.distance_m(t_s)
+    }
+
+    /// Speed of the bogie at `t_s` (m/s).
+    pub fn speed_mps(&self, t_s: f64) -> f64 {
+        self.speed.speed_mps(t_s)
     }
 
     fn body_track(&self, s_m: f64, stretch: Option<usize>, with_alignment: bool) -> BodyTrack {
@@ -166,7 +187,16 @@ impl TruthModel {
         stretches: Option<[usize; 3]>,
     ) -> Evaluation {
         let p = &self.p;
-        let v = self.speed_mps;
+        let v = self.speed.speed_mps(t_s);
+        // dv/dt; the track frame's yaw acceleration is v² κ' + v̇ κ.
+        let dv_dt = self.speed.acceleration_mps2(t_s);
+        let frame_yaw = |tr: &BodyTrack| {
+            if dv_dt == 0.0 {
+                v * v * tr.kappa_slope_per_m2
+            } else {
+                v * v * tr.kappa_slope_per_m2 + dv_dt * tr.kappa_per_m
+            }
+        };
         let g = p.g_mps2;
         let track = self.track_at(t_s, stretches);
         let [dyb, yb, dpsib, psib, dycb, ycb] = [q[8], q[9], q[10], q[11], q[12], q[13]];
@@ -200,7 +230,7 @@ impl TruthModel {
             specific[i] = f_contact / p.m_w_kg;
             rate[o] = specific[i] + v * v * tr.kappa_per_m - g * tr.phi_rad;
             rate[o + 1] = dyw;
-            rate[o + 2] = (m_creep + m_prim) / p.i_w_kg_m2 + v * v * tr.kappa_slope_per_m2;
+            rate[o + 2] = (m_creep + m_prim) / p.i_w_kg_m2 + frame_yaw(tr);
             rate[o + 3] = dpsiw;
             // Reactions on the bogie frame.
             bogie_force -= f_prim;
@@ -214,7 +244,7 @@ impl TruthModel {
         let body_field = v * v * tb.kappa_per_m - g * tb.phi_rad;
         rate[8] = specific[2] + body_field;
         rate[9] = dyb;
-        rate[10] = bogie_moment / p.i_b_kg_m2 + v * v * tb.kappa_slope_per_m2;
+        rate[10] = bogie_moment / p.i_b_kg_m2 + frame_yaw(tb);
         rate[11] = dpsib;
         rate[12] = -f_sec / p.m_cb_kg + body_field;
         rate[13] = dycb;
@@ -226,8 +256,9 @@ impl TruthModel {
     }
 
     /// Advances `q` from `t` by `h`, with RK4 steps that end exactly where a
-    /// body crosses a joint of the layout, so that no step straddles a kink
-    /// of κ(s) or φ(s) (which would cost RK4 its order there).
+    /// body crosses a joint of the layout or the speed law changes, so that
+    /// no step straddles a kink of κ(s), φ(s) or v(t) (which would cost RK4
+    /// its order there).
     pub fn advance(&self, t: f64, q: &mut [f64; N_DYNAMIC], h: f64) {
         let end = t + h;
         // Joints strictly inside (t, end), ignoring those within rounding.

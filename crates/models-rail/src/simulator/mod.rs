@@ -1,7 +1,7 @@
 //! The truth simulator that stands in for the paper's SIMPACK runs.
 //!
 //! A [`Scenario`] (TOML, see [`scenario`]) names the vehicle, the track, the
-//! contact and the sensors; a [`Simulator`] integrates the nonlinear
+//! contact, the speed (constant or a [`SpeedProfile`]) and the sensors; a [`Simulator`] integrates the nonlinear
 //! equations of [`dynamics`] with classical RK4 at a sub-step finer than the
 //! sensors and yields [`Sample`]s at the sensor rate; [`output`] writes the
 //! measurement, truth and recorded track-geometry CSVs of DESIGN.md §8 and
@@ -31,11 +31,12 @@ pub mod output;
 mod profile_contact;
 pub mod run;
 pub mod scenario;
+pub mod speed;
 
 pub use output::{
     MEASUREMENT_COLUMNS, MeasurementCsvWriter, SimulationFiles, TRACK_GEOMETRY_COLUMNS,
-    TRUTH_CONTACT_COLUMNS, TRUTH_EXTRA_COLUMNS, TRUTH_LEADING_COLUMNS, TruthCsvWriter,
-    VEHICLE_TRUTH_FILE, simulate_to_dir, truth_columns, vehicle_truth_toml,
+    TRUTH_CONTACT_COLUMNS, TRUTH_EXTRA_COLUMNS, TRUTH_LEADING_COLUMNS, TRUTH_SPEED_COLUMNS,
+    TruthCsvWriter, VEHICLE_TRUTH_FILE, simulate_to_dir, truth_columns, vehicle_truth_toml,
     write_track_geometry_csv,
 };
 pub use run::{Measurement, Sample, Simulator, Truth};
@@ -43,6 +44,7 @@ pub use scenario::{
     ConicitySpec, ContactSpec, ProfileContactSpec, RecordingSettings, Scenario, SensorNoise,
     SimulationSettings,
 };
+pub use speed::{SpeedProfile, SpeedSegment};
 
 use crate::RailError;
 

@@ -16,14 +16,17 @@ use crate::vehicle::{State, VehicleDraw};
 use crate::{RailError, Result};
 
 /// Columns of the measurement CSV: the DESIGN.md §8 contract, then
-/// `distance_m` (bogie centre) so the file can be used with a track record.
-pub const MEASUREMENT_COLUMNS: [&str; 6] = [
+/// `distance_m` (bogie centre) so the file can be used with a track record,
+/// then `speed_mps` (the bogie's speed at the sample, constant unless the
+/// scenario has a speed profile).
+pub const MEASUREMENT_COLUMNS: [&str; 7] = [
     "time_s",
     "accel_wheelset1_mps2",
     "accel_wheelset2_mps2",
     "gyro_bogie_radps",
     "accel_bogie_mps2",
     "distance_m",
+    "speed_mps",
 ];
 
 /// The leading columns of the truth CSV (DESIGN.md §8); the 16 states
@@ -49,10 +52,15 @@ pub const TRUTH_EXTRA_COLUMNS: [&str; 4] = [
     "secant_conicity_2",
 ];
 
-/// The last columns of the truth CSV: the EN 15302 kinematic equivalent
-/// conicity at 3 mm of each wheelset's contact, a constant of the run (the
-/// given λ_i for linear contact; [`super::Simulator::tan_gamma_e_3mm_true`]).
+/// Columns of the truth CSV after [`TRUTH_EXTRA_COLUMNS`]: the EN 15302
+/// kinematic equivalent conicity at 3 mm of each wheelset's contact, a
+/// constant of the run (the given λ_i for linear contact;
+/// [`super::Simulator::tan_gamma_e_3mm_true`]).
 pub const TRUTH_CONTACT_COLUMNS: [&str; 2] = ["tan_gamma_e_3mm_true_1", "tan_gamma_e_3mm_true_2"];
+
+/// The last column of the truth CSV (appended after
+/// [`TRUTH_CONTACT_COLUMNS`]): the bogie's speed at the sample (m/s).
+pub const TRUTH_SPEED_COLUMNS: [&str; 1] = ["speed_mps"];
 
 /// Name of the truth-vehicle file [`simulate_to_dir`] writes.
 pub const VEHICLE_TRUTH_FILE: &str = "vehicle_truth.toml";
@@ -67,6 +75,7 @@ pub fn truth_columns() -> Vec<&'static str> {
     c.extend(State::ALL.iter().map(|s| s.csv_name()));
     c.extend(TRUTH_EXTRA_COLUMNS);
     c.extend(TRUTH_CONTACT_COLUMNS);
+    c.extend(TRUTH_SPEED_COLUMNS);
     c
 }
 
@@ -107,7 +116,7 @@ fn format_all(values: &[f64]) -> Vec<String> {
 /// w.flush()?;
 /// drop(w);
 /// let text = String::from_utf8(out).unwrap();
-/// assert!(text.starts_with("time_s,accel_wheelset1_mps2,accel_wheelset2_mps2,gyro_bogie_radps,accel_bogie_mps2,distance_m\n"));
+/// assert!(text.starts_with("time_s,accel_wheelset1_mps2,accel_wheelset2_mps2,gyro_bogie_radps,accel_bogie_mps2,distance_m,speed_mps\n"));
 /// assert_eq!(text.lines().count(), 12);
 /// # Ok::<(), models_rail::RailError>(())
 /// ```
@@ -136,7 +145,7 @@ impl<W: Write> MeasurementCsvWriter<W> {
     /// [`RailError::Io`] on write failure.
     pub fn write(&mut self, s: &Sample) -> Result<()> {
         let m = s.measurement.to_array();
-        let row = [s.time_s, m[0], m[1], m[2], m[3], s.distance_m];
+        let row = [s.time_s, m[0], m[1], m[2], m[3], s.distance_m, s.speed_mps];
         let fields = row.map(|v| {
             if v.is_nan() {
                 String::new()
@@ -184,7 +193,7 @@ impl<W: Write> TruthCsvWriter<W> {
     /// [`RailError::Io`] on write failure.
     pub fn write(&mut self, s: &Sample) -> Result<()> {
         let t = &s.truth;
-        let mut row = Vec::with_capacity(30);
+        let mut row = Vec::with_capacity(31);
         row.extend([
             s.time_s,
             s.distance_m,
@@ -199,6 +208,7 @@ impl<W: Write> TruthCsvWriter<W> {
         row.extend(t.amplitude_m);
         row.extend(t.secant_conicity);
         row.extend(t.tan_gamma_e_3mm_true);
+        row.push(s.speed_mps);
         write_row(&mut self.w, &row, "truth")
     }
 

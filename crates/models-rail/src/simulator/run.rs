@@ -6,9 +6,9 @@ use rand_distr::{Distribution, Normal};
 
 use super::dynamics::TruthModel;
 use super::envelope::RunningMax;
-use super::scenario::Scenario;
+use super::scenario::{Scenario, SensorNoise};
 use crate::contact::ContactTable;
-use crate::track::{Alignment, RecordedGeometryRow, record_geometry};
+use crate::track::{Alignment, RecordDistanceMap, RecordedGeometryRow, record_geometry_mapped};
 use crate::vehicle::{N_DYNAMIC, N_STATES, State, VehicleDraw, VehicleParams};
 use crate::{RailError, Result};
 
@@ -21,7 +21,8 @@ const RECORDING_STREAM: u64 = 2;
 /// Track beyond the run that the alignment table and the record cover (m).
 const MARGIN_M: f64 = 10.0;
 
-/// The four sensors of DESIGN.md §2, with noise (the measurement CSV).
+/// The four sensors of DESIGN.md §2, with noise and bias (the measurement
+/// CSV; [`Truth::measurement_clean`] without either).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measurement {
     /// Axle-box lateral accelerometer, leading wheelset (m/s²): ÿ_w1 − (v²κ₁ − gφ₁).
@@ -71,7 +72,8 @@ pub struct Truth {
     pub secant_conicity: [f64; 2],
     /// The 16 states of DESIGN.md §3 in [`State`] order (κ, φ at the bogie).
     pub state: [f64; N_STATES],
-    /// The sensors without noise.
+    /// The sensors without noise and without bias: the physical specific
+    /// forces and yaw rate.
     pub measurement_clean: Measurement,
 }
 
@@ -83,6 +85,9 @@ pub struct Sample {
     /// Distance of the bogie centre along the track (m); the leading
     /// wheelset is at `distance_m + l_w`, the trailing at `distance_m − l_w`.
     pub distance_m: f64,
+    /// Speed of the bogie at this sample (m/s): constant, or v(s(t)) of the
+    /// scenario's speed profile.
+    pub speed_mps: f64,
     /// Noisy sensors.
     pub measurement: Measurement,
     /// Truth.
@@ -115,8 +120,13 @@ pub struct Simulator {
     rng: ChaCha20Rng,
     accel_noise: Normal<f64>,
     gyro_noise: Normal<f64>,
+    /// Amplitude windows over distance (a speed profile) rather than over a
+    /// sample count (constant speed).
+    envelope_over_distance: bool,
     envelopes: [RunningMax; 2],
-    recording: (f64, f64, u64),
+    /// Biases (and their drift) added to the noisy readings.
+    sensors: SensorNoise,
+    recording: (f64, f64, u64, RecordDistanceMap),
     range_m: (f64, f64),
     vehicle_draw: VehicleDraw,
     tan_gamma_e_3mm: [f64; 2],
@@ -135,9 +145,9 @@ impl Simulator {
         scenario.validate()?;
         let vehicle_draw = scenario.truth_vehicle_draw()?;
         let p = vehicle_draw.vehicle;
-        let v = scenario.speed_mps;
+        let speed = scenario.speed_profile()?;
         let s0 = scenario.start_distance_m - p.l_w_m - MARGIN_M;
-        let s1 = scenario.bogie_distance_m(scenario.duration_s) + p.l_w_m + MARGIN_M;
+        let s1 = speed.distance_m(scenario.duration_s) + p.l_w_m + MARGIN_M;
         let alignment = match &scenario.irregularity {
             // Faded in from the trailing wheelset's start position.
             Some(spec) => Some(
@@ -149,21 +159,25 @@ impl Simulator {
         };
         let contact = super::profile_contact::build(scenario)?;
         let tan_gamma_e_3mm = [0, 1].map(|i| contact.wheelsets[i].tan_gamma_e_3mm());
-        let model = TruthModel::new(
-            p,
-            v,
-            scenario.start_distance_m,
-            scenario.layout.clone(),
-            alignment,
-            contact,
-        );
+        // Constant speed: the window as a whole number of samples (as
+        // before speed profiles); a profile: over distance (envelope.rs).
+        let envelope_over_distance = !speed.is_constant();
+        let v = scenario.speed_mps;
+        let model = TruthModel::new(p, speed, scenario.layout.clone(), alignment, contact);
         let sim = &scenario.simulation;
         let sample_period_s = 1.0 / sim.sample_rate_hz;
         let substeps = (sample_period_s / sim.substep_s - 1e-9).ceil().max(1.0) as usize;
         let samples = (scenario.duration_s * sim.sample_rate_hz + 1e-9).floor() as usize + 1;
-        let window = (sim.amplitude_window_m / (v * sample_period_s))
-            .round()
-            .max(1.0) as usize;
+        let envelope = || {
+            if envelope_over_distance {
+                RunningMax::over_distance(sim.amplitude_window_m)
+            } else {
+                let window = (sim.amplitude_window_m / (v * sample_period_s))
+                    .round()
+                    .max(1.0) as usize;
+                RunningMax::new(window)
+            }
+        };
         let mut rng = ChaCha20Rng::seed_from_u64(scenario.seed);
         rng.set_stream(SENSOR_STREAM);
         let noise = |sigma: f64, field: &str| {
@@ -186,11 +200,14 @@ impl Simulator {
                 scenario.sensors.gyro_noise_radps,
                 "sensors.gyro_noise_radps",
             )?,
-            envelopes: [RunningMax::new(window), RunningMax::new(window)],
+            envelope_over_distance,
+            envelopes: [envelope(), envelope()],
+            sensors: scenario.sensors,
             recording: (
                 scenario.recording.spacing_m,
                 scenario.recording.noise_m,
                 scenario.seed,
+                scenario.recording.distance_map(),
             ),
             range_m: (s0, s1),
             vehicle_draw,
@@ -270,17 +287,33 @@ impl Simulator {
 
     /// The track geometry as a recording car delivers it (DESIGN.md §5
     /// `recorded`): the true alignment plus seeded white noise on the
-    /// recording grid, over the whole run (both wheelsets, with 10 m margins).
+    /// recording grid, over the whole run (both wheelsets, with 10 m margins),
+    /// in the record's distances: a feature at true bogie-frame distance s
+    /// appears at s (1 + `recording.scale_error`) + `recording.offset_m`
+    /// ([`RecordDistanceMap`]), so the record covers the run and its
+    /// margins whatever the offset.
     ///
     /// # Errors
-    /// As [`record_geometry`].
+    /// As [`record_geometry_mapped`].
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::simulator::{Scenario, Simulator};
+    /// let mut s = Scenario::paper("tangent-1in40")?;
+    /// s.duration_s = 0.01;
+    /// s.recording.offset_m = 25.0;
+    /// let rows = Simulator::new(&s)?.recorded_track_geometry()?;
+    /// // The run starts at 0 m; the record, 25 m ahead, from 25 − 1.28 − 10 m.
+    /// assert_eq!(rows[0].distance_m, 13.75);
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
     pub fn recorded_track_geometry(&self) -> Result<Vec<RecordedGeometryRow>> {
-        let (spacing, noise, seed) = self.recording;
+        let (spacing, noise, seed, map) = self.recording;
         // Stream 2 of the scenario seed: a ChaCha20 seed derived from it.
         let mut seeder = ChaCha20Rng::seed_from_u64(seed);
         seeder.set_stream(RECORDING_STREAM);
         let record_seed = rand::Rng::random::<u64>(&mut seeder);
-        record_geometry(
+        record_geometry_mapped(
             &self.model.layout,
             self.model.alignment.as_ref(),
             self.range_m.0,
@@ -288,6 +321,7 @@ impl Simulator {
             spacing,
             noise,
             record_seed,
+            map,
         )
     }
 
@@ -321,7 +355,8 @@ impl Simulator {
         self.next_index += 1;
         let t = k as f64 * self.sample_period_s;
         let ev = self.model.evaluate(t, &self.q);
-        let v = self.model.speed_mps;
+        let v = self.model.speed_mps(t);
+        let distance_m = self.model.bogie_distance_m(t);
         let tb = ev.track[2];
         let clean = Measurement {
             accel_wheelset1_mps2: ev.specific_force_mps2[0],
@@ -330,7 +365,7 @@ impl Simulator {
             accel_bogie_mps2: ev.specific_force_mps2[2],
         };
         // Fixed draw order: w1, w2, gyro, bogie.
-        let measurement = Measurement {
+        let mut measurement = Measurement {
             accel_wheelset1_mps2: clean.accel_wheelset1_mps2
                 + self.accel_noise.sample(&mut self.rng),
             accel_wheelset2_mps2: clean.accel_wheelset2_mps2
@@ -338,6 +373,16 @@ impl Simulator {
             gyro_bogie_radps: clean.gyro_bogie_radps + self.gyro_noise.sample(&mut self.rng),
             accel_bogie_mps2: clean.accel_bogie_mps2 + self.accel_noise.sample(&mut self.rng),
         };
+        // Sensor biases: on the reading only, not on `clean` (the physical
+        // value). Skipped when zero, so a run without them is the run of
+        // before bit for bit (even the sign of a zero).
+        if self.sensors.has_bias() {
+            let b = self.sensors.bias_at(t);
+            measurement.accel_wheelset1_mps2 += b[0];
+            measurement.accel_wheelset2_mps2 += b[1];
+            measurement.gyro_bogie_radps += b[2];
+            measurement.accel_bogie_mps2 += b[3];
+        }
         let mut amplitude = [0.0; 2];
         let mut conicity = [0.0; 2];
         let mut alignment = [0.0; 2];
@@ -345,7 +390,11 @@ impl Simulator {
         for i in 0..2 {
             alignment[i] = ev.track[i].y_irr_m;
             let y_rel = self.q[4 * i + 1] - alignment[i];
-            amplitude[i] = self.envelopes[i].push(y_rel.abs());
+            amplitude[i] = if self.envelope_over_distance {
+                self.envelopes[i].push_at(distance_m, y_rel.abs())
+            } else {
+                self.envelopes[i].push(y_rel.abs())
+            };
             conicity[i] = self.model.contact.true_conicity(i, amplitude[i]);
             secant[i] = self.model.contact.secant_conicity(i, y_rel);
         }
@@ -355,7 +404,8 @@ impl Simulator {
         state[State::PHI.index()] = tb.phi_rad;
         Ok(Some(Sample {
             time_s: t,
-            distance_m: self.model.bogie_distance_m(t),
+            distance_m,
+            speed_mps: v,
             measurement,
             truth: Truth {
                 curvature_per_m: tb.kappa_per_m,

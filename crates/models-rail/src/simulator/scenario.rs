@@ -8,6 +8,10 @@
 //! # duration_s = 45.0      # default: until the bogie centre leaves the layout
 //! # start_distance_m = 0.0 # bogie centre at t = 0
 //!
+//! # [[speed]]              # optional speed profile, in order (SpeedProfile)
+//! # length_m = 2000.0      # over this much of the bogie's travel the speed goes
+//! # end_speed_kmh = 200.0  # linearly in distance to this; then stays there
+//!
 //! [vehicle]                # overrides of DESIGN.md §6, see VehicleParams
 //! # c_yaw_ns_per_m = 600e3
 //!
@@ -40,13 +44,19 @@
 //! sample_rate_hz = 1000.0
 //! amplitude_window_m = 20.0
 //!
-//! [sensors]                # 1σ noise, optional
+//! [sensors]                # 1σ noise and constant biases, optional
 //! accel_noise_mps2 = 0.1
 //! gyro_noise_radps = 1e-3
+//! # accel_bias_mps2 = [0.0, 0.0, 0.0]            # w1, w2, bogie
+//! # gyro_bias_radps = 0.0
+//! # accel_bias_drift_mps2_per_s = [0.0, 0.0, 0.0]
+//! # gyro_bias_drift_radps_per_s = 0.0
 //!
 //! [recording]              # the `recorded` track geometry, optional
 //! spacing_m = 0.25
 //! noise_m = 3e-4
+//! # offset_m = 0.0         # record distance = s (1 + scale_error) + offset_m
+//! # scale_error = 0.0
 //!
 //! [initial]                # initial dynamic states by truth-CSV name, optional
 //! yw1_m = 0.001
@@ -65,10 +75,12 @@ use serde::{Deserialize, Serialize};
 use crate::contact::{AssemblyParameters, ContactTable, TrackAssembly};
 use crate::profile::ProfileSource;
 use crate::track::layout::{line_of, segments_from_toml, toml_error};
-use crate::track::{IrregularitySpec, TrackLayout};
+use crate::track::{IrregularitySpec, RecordDistanceMap, TrackLayout};
 use crate::vehicle::params::ScenarioVehicleToml;
 use crate::vehicle::{N_DYNAMIC, State, VehicleDraw, VehicleParams, VehicleUncertainty};
 use crate::{RailError, Result};
+
+use super::speed::{SpeedProfile, SpeedSegment};
 
 /// Conicity of the linear contact: one value for both wheelsets, or one each.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -468,16 +480,49 @@ fn default_gyro_noise() -> f64 {
     1e-3
 }
 
-/// Sensor noise (1σ, white Gaussian), a `[sensors]` table.
+/// Sensor errors, a `[sensors]` table: white Gaussian noise (1σ) and a
+/// bias, an offset b + ḃ t added to the noisy reading at time t (s since
+/// the start). The bias is a sensor error like the noise: it is in the
+/// measurement CSV and not in the truth's `measurement_clean`, which stays
+/// the physical specific force and yaw rate.
+///
+/// # Example
+/// ```
+/// use models_rail::simulator::{Scenario, Simulator};
+/// let mut s = Scenario::paper("tangent-1in40")?;
+/// s.duration_s = 0.01;
+/// s.sensors.gyro_noise_radps = 0.0;
+/// s.sensors.gyro_bias_radps = 2e-3;
+/// for x in Simulator::new(&s)? {
+///     let x = x?;
+///     let error = x.measurement.gyro_bogie_radps - x.truth.measurement_clean.gyro_bogie_radps;
+///     assert!((error - 2e-3).abs() < 1e-12);
+/// }
+/// # Ok::<(), models_rail::RailError>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SensorNoise {
-    /// Accelerometers (m/s²).
+    /// Accelerometers (m/s², 1σ).
     #[serde(default = "default_accel_noise")]
     pub accel_noise_mps2: f64,
-    /// Gyro (rad/s).
+    /// Gyro (rad/s, 1σ).
     #[serde(default = "default_gyro_noise")]
     pub gyro_noise_radps: f64,
+    /// Constant accelerometer biases `[wheelset 1, wheelset 2, bogie]`
+    /// (m/s²), default zero.
+    #[serde(default)]
+    pub accel_bias_mps2: [f64; 3],
+    /// Constant gyro bias (rad/s), default zero.
+    #[serde(default)]
+    pub gyro_bias_radps: f64,
+    /// Linear drift of the accelerometer biases `[w1, w2, bogie]`
+    /// (m/s² per s), default zero.
+    #[serde(default)]
+    pub accel_bias_drift_mps2_per_s: [f64; 3],
+    /// Linear drift of the gyro bias (rad/s per s), default zero.
+    #[serde(default)]
+    pub gyro_bias_drift_radps_per_s: f64,
 }
 
 impl Default for SensorNoise {
@@ -485,7 +530,43 @@ impl Default for SensorNoise {
         SensorNoise {
             accel_noise_mps2: default_accel_noise(),
             gyro_noise_radps: default_gyro_noise(),
+            accel_bias_mps2: [0.0; 3],
+            gyro_bias_radps: 0.0,
+            accel_bias_drift_mps2_per_s: [0.0; 3],
+            gyro_bias_drift_radps_per_s: 0.0,
         }
+    }
+}
+
+impl SensorNoise {
+    /// The biases at `t_s` (s since the start): `[w1, w2, gyro, bogie]`
+    /// in the order of [`crate::simulator::Measurement::to_array`]
+    /// (m/s², m/s², rad/s, m/s²).
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::simulator::SensorNoise;
+    /// let s = SensorNoise { gyro_bias_radps: 1e-3, gyro_bias_drift_radps_per_s: 1e-5,
+    ///                       ..SensorNoise::default() };
+    /// assert_eq!(s.bias_at(10.0), [0.0, 0.0, 1e-3 + 1e-4, 0.0]);
+    /// ```
+    pub fn bias_at(&self, t_s: f64) -> [f64; 4] {
+        let (a, da) = (self.accel_bias_mps2, self.accel_bias_drift_mps2_per_s);
+        [
+            a[0] + da[0] * t_s,
+            a[1] + da[1] * t_s,
+            self.gyro_bias_radps + self.gyro_bias_drift_radps_per_s * t_s,
+            a[2] + da[2] * t_s,
+        ]
+    }
+
+    /// Whether any bias or drift is non-zero.
+    pub fn has_bias(&self) -> bool {
+        self.accel_bias_mps2
+            .iter()
+            .chain(&self.accel_bias_drift_mps2_per_s)
+            .chain([&self.gyro_bias_radps, &self.gyro_bias_drift_radps_per_s])
+            .any(|&b| b != 0.0)
     }
 }
 
@@ -497,6 +578,18 @@ fn default_recording_noise() -> f64 {
 }
 
 /// The `recorded` track geometry, a `[recording]` table.
+///
+/// Sign convention of the distance error: a feature at true bogie-frame
+/// distance s appears in the record at distance s (1 + `scale_error`) +
+/// `offset_m`, so an estimator must look up the record at s + d (d =
+/// `offset_m`, no scale error) to find what the vehicle met at s.
+///
+/// # Example
+/// ```
+/// use models_rail::simulator::RecordingSettings;
+/// let r = RecordingSettings { offset_m: 12.5, ..RecordingSettings::default() };
+/// assert_eq!(r.distance_map().record_distance_m(100.0), 112.5);
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RecordingSettings {
@@ -506,6 +599,15 @@ pub struct RecordingSettings {
     /// Alignment measurement noise (m, 1σ).
     #[serde(default = "default_recording_noise")]
     pub noise_m: f64,
+    /// Offset of the record's distances against the truth's (m): a feature
+    /// at true distance s is recorded at s + `offset_m` (default 0).
+    #[serde(default)]
+    pub offset_m: f64,
+    /// Relative scale error of the record's distances (e.g. 1e-4, an
+    /// odometer 0.01 % long): recorded at s (1 + `scale_error`) +
+    /// `offset_m`; |scale_error| ≤ 0.1, default 0.
+    #[serde(default)]
+    pub scale_error: f64,
 }
 
 impl Default for RecordingSettings {
@@ -513,6 +615,18 @@ impl Default for RecordingSettings {
         RecordingSettings {
             spacing_m: default_recording_spacing(),
             noise_m: default_recording_noise(),
+            offset_m: 0.0,
+            scale_error: 0.0,
+        }
+    }
+}
+
+impl RecordingSettings {
+    /// The map from true to recorded distance of these settings.
+    pub fn distance_map(&self) -> RecordDistanceMap {
+        RecordDistanceMap {
+            offset_m: self.offset_m,
+            scale_error: self.scale_error,
         }
     }
 }
@@ -525,8 +639,12 @@ pub struct Scenario {
     pub name: String,
     /// Free text.
     pub description: String,
-    /// Constant speed (m/s).
+    /// Speed at the start (m/s); constant unless [`Scenario::speed`] has
+    /// segments.
     pub speed_mps: f64,
+    /// The speed profile (`[[speed]]` tables, in order; empty: constant
+    /// [`Scenario::speed_mps`]); see [`Scenario::speed_profile`].
+    pub speed: Vec<SpeedSegment>,
     /// Seed of the irregularity, the sensor noise, the recording noise and
     /// the truth vehicle's draw.
     pub seed: u64,
@@ -583,6 +701,8 @@ struct ScenarioToml {
     #[serde(default)]
     start_distance_m: f64,
     #[serde(default)]
+    speed: Vec<SpeedToml>,
+    #[serde(default)]
     vehicle: ScenarioVehicleToml,
     track: TrackToml,
     contact: RawContact,
@@ -596,6 +716,15 @@ struct ScenarioToml {
     recording: RecordingSettings,
     #[serde(default)]
     initial: BTreeMap<String, f64>,
+}
+
+/// One `[[speed]]` table as written (km/h), with the values' positions for
+/// error messages.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SpeedToml {
+    length_m: toml::Spanned<f64>,
+    end_speed_kmh: toml::Spanned<f64>,
 }
 
 /// The paper's scenarios shipped under `scenarios/`, by name.
@@ -632,6 +761,26 @@ fn key_line(text: &str, table: &str, key: &str) -> usize {
         }
     }
     0
+}
+
+/// A `speed[i].<key>` field of [`Scenario::validate`] as a file names it
+/// (`end_speed_mps` is `end_speed_kmh`), and its line (0 if unknown).
+fn speed_field_in_file(field: &str, lines: &[[usize; 2]]) -> (String, usize) {
+    let parsed = field
+        .strip_prefix("speed[")
+        .and_then(|r| r.split_once("]."))
+        .and_then(|(i, key)| Some((i.parse::<usize>().ok()?, key)));
+    match parsed {
+        Some((i, key)) => {
+            let (key, slot) = match key {
+                "end_speed_mps" => ("end_speed_kmh", 1),
+                other => (other, 0),
+            };
+            let line = lines.get(i).map_or(0, |l| l[slot]);
+            (format!("speed[{i}].{key}"), line)
+        }
+        None => (field.to_owned(), 0),
+    }
 }
 
 /// The `[vehicle.uncertainty]` table: each key at its own line, unknown
@@ -842,14 +991,54 @@ impl Scenario {
             initial_state[idx] = *value;
         }
         let speed_mps = raw.speed_kmh / 3.6;
+        // Lines of each [[speed]] table's `length_m` and `end_speed_kmh`.
+        let speed_lines: Vec<[usize; 2]> = raw
+            .speed
+            .iter()
+            .map(|s| {
+                [
+                    line_of(text, s.length_m.span().start),
+                    line_of(text, s.end_speed_kmh.span().start),
+                ]
+            })
+            .collect();
+        // The values as written (km/h), so the message gives them so.
+        for (i, seg) in raw.speed.iter().enumerate() {
+            for (key, value, slot) in [
+                ("length_m", *seg.length_m.get_ref(), 0),
+                ("end_speed_kmh", *seg.end_speed_kmh.get_ref(), 1),
+            ] {
+                if !(value.is_finite() && value > 0.0) {
+                    return Err(RailError::parse(
+                        source_name,
+                        speed_lines[i][slot],
+                        Some(&format!("speed[{i}].{key}")),
+                        format!("must be positive and finite, got {value}"),
+                    ));
+                }
+            }
+        }
+        let speed: Vec<SpeedSegment> = raw
+            .speed
+            .iter()
+            .map(|s| SpeedSegment {
+                length_m: *s.length_m.get_ref(),
+                end_speed_mps: *s.end_speed_kmh.get_ref() / 3.6,
+            })
+            .collect();
         let duration_s = match raw.duration_s {
             Some(d) => d,
-            None => (layout.length_m() - raw.start_distance_m) / speed_mps,
+            None if speed.is_empty() => (layout.length_m() - raw.start_distance_m) / speed_mps,
+            // Until the bogie centre leaves the layout (NaN for an invalid
+            // profile, which validation reports).
+            None => SpeedProfile::new(raw.start_distance_m, speed_mps, &speed)
+                .map_or(f64::NAN, |p| p.time_at_distance_s(layout.length_m())),
         };
         let scenario = Scenario {
             name: raw.name,
             description: raw.description,
             speed_mps,
+            speed,
             seed: raw.seed,
             duration_s,
             start_distance_m: raw.start_distance_m,
@@ -865,6 +1054,11 @@ impl Scenario {
             initial_state,
         };
         let locate = |e: RailError| match e {
+            // `speed[i].end_speed_mps` is `speed[i].end_speed_kmh` in files.
+            RailError::InvalidParameter { field, message } if field.starts_with("speed[") => {
+                let (shown, line) = speed_field_in_file(&field, &speed_lines);
+                RailError::parse(source_name, line, Some(&shown), message)
+            }
             RailError::InvalidParameter { field, message } => {
                 let (table, key) = match field.rsplit_once('.') {
                     Some((t, k)) => (t.to_owned(), k.to_owned()),
@@ -881,9 +1075,11 @@ impl Scenario {
                 } else {
                     format!("{table}.{key}")
                 };
+                // `accel_bias_mps2[1]` is on the line of `accel_bias_mps2`.
+                let line_key = key.split('[').next().unwrap_or(&key);
                 RailError::parse(
                     source_name,
-                    key_line(text, &table, &key),
+                    key_line(text, &table, line_key),
                     Some(&shown),
                     message,
                 )
@@ -919,6 +1115,16 @@ impl Scenario {
                 ))
             }
         };
+        let finite = |field: &str, v: f64| {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(RailError::invalid(
+                    field,
+                    format!("must be finite, got {v}"),
+                ))
+            }
+        };
         let non_negative = |field: &str, v: f64| {
             if v.is_finite() && v >= 0.0 {
                 Ok(())
@@ -930,10 +1136,11 @@ impl Scenario {
             }
         };
         positive("speed_mps", self.speed_mps)?;
-        positive("duration_s", self.duration_s)?;
         if !self.start_distance_m.is_finite() {
             return Err(RailError::invalid("start_distance_m", "must be finite"));
         }
+        self.speed_profile()?;
+        positive("duration_s", self.duration_s)?;
         self.vehicle
             .validate()
             .map_err(|e| crate::simulator::prefix_field(e, "vehicle."))?;
@@ -966,8 +1173,23 @@ impl Scenario {
         }
         non_negative("sensors.accel_noise_mps2", self.sensors.accel_noise_mps2)?;
         non_negative("sensors.gyro_noise_radps", self.sensors.gyro_noise_radps)?;
+        for (i, b) in self.sensors.accel_bias_mps2.iter().enumerate() {
+            finite(&format!("sensors.accel_bias_mps2[{i}]"), *b)?;
+        }
+        for (i, b) in self.sensors.accel_bias_drift_mps2_per_s.iter().enumerate() {
+            finite(&format!("sensors.accel_bias_drift_mps2_per_s[{i}]"), *b)?;
+        }
+        finite("sensors.gyro_bias_radps", self.sensors.gyro_bias_radps)?;
+        finite(
+            "sensors.gyro_bias_drift_radps_per_s",
+            self.sensors.gyro_bias_drift_radps_per_s,
+        )?;
         positive("recording.spacing_m", self.recording.spacing_m)?;
         non_negative("recording.noise_m", self.recording.noise_m)?;
+        self.recording
+            .distance_map()
+            .validate()
+            .map_err(|e| crate::simulator::prefix_field(e, "recording."))?;
         for (i, v) in self.initial_state.iter().enumerate() {
             if !v.is_finite() {
                 return Err(RailError::invalid(
@@ -1051,9 +1273,48 @@ impl Scenario {
         Ok(self.truth_vehicle_draw()?.vehicle)
     }
 
-    /// Distance of the bogie centre at time `t_s` (m).
+    /// The bogie's speed over time: [`Scenario::speed_mps`] from
+    /// [`Scenario::start_distance_m`] through the [`Scenario::speed`]
+    /// segments ([`SpeedProfile::new`]).
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`] naming the field (`speed_mps`,
+    /// `speed[i].length_m`, `speed[i].end_speed_mps`; in a file
+    /// `speed[i].end_speed_kmh`).
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::simulator::{Scenario, SpeedSegment};
+    /// let mut s = Scenario::paper("tangent-1in40")?;
+    /// s.speed_mps = 160.0 / 3.6;
+    /// s.speed = vec![SpeedSegment { length_m: 2000.0, end_speed_mps: 250.0 / 3.6 }];
+    /// let p = s.speed_profile()?;
+    /// assert!((p.speed_at_distance_mps(1000.0) * 3.6 - 205.0).abs() < 1e-9);
+    /// s.speed[0].end_speed_mps = -1.0;
+    /// assert_eq!(s.speed_profile().unwrap_err().to_string(),
+    ///            "invalid `speed[0].end_speed_mps`: must be positive and finite, got -1");
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
+    pub fn speed_profile(&self) -> Result<SpeedProfile> {
+        SpeedProfile::new(self.start_distance_m, self.speed_mps, &self.speed)
+    }
+
+    /// Distance of the bogie centre at time `t_s` (m), following the speed
+    /// profile ([`Scenario::speed_profile`]; NaN if that is invalid, which
+    /// [`Scenario::validate`] reports).
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::simulator::Scenario;
+    /// let s = Scenario::paper("tangent-1in40")?;
+    /// assert_eq!(s.bogie_distance_m(2.0), 2.0 * s.speed_mps);
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
     pub fn bogie_distance_m(&self, t_s: f64) -> f64 {
-        self.start_distance_m + self.speed_mps * t_s
+        if self.speed.is_empty() {
+            return self.start_distance_m + self.speed_mps * t_s;
+        }
+        self.speed_profile().map_or(f64::NAN, |p| p.distance_m(t_s))
     }
 }
 

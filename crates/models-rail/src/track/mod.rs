@@ -11,7 +11,7 @@
 //!   ([`ErriSpectrum`]) and a seeded synthesis of it ([`Alignment`]),
 //!   tabulated for fast evaluation ([`AlignmentTable`]);
 //! - [`recording`]: the geometry as a recording car delivers it
-//!   ([`record_geometry`]).
+//!   ([`record_geometry`]), with distances in error ([`RecordDistanceMap`]).
 
 pub mod irregularity;
 pub mod layout;
@@ -21,4 +21,6 @@ pub use irregularity::{Alignment, AlignmentTable, ErriLevel, ErriSpectrum, Irreg
 pub use layout::{
     CANT_BASE_MM, CurveDirection, LayoutSpec, Segment, TrackLayout, TrackPoint, cant_angle_rad,
 };
-pub use recording::{RecordedGeometryRow, record_geometry};
+pub use recording::{
+    RecordDistanceMap, RecordedGeometryRow, record_geometry, record_geometry_mapped,
+};
