@@ -532,8 +532,10 @@ fn estimate_on_simulated_data_reproduces_the_in_process_estimates() {
         // Line i + 1 of the file is sample i − 1 of the run.
         let k = i as i64 - 2;
         if (300..310).contains(&k) {
-            let f: Vec<&str> = line.split(',').collect();
-            edited.push_str(&format!("{},,,,,{}\n", f[0], f[5]));
+            // The four sensors empty, time and the other columns kept.
+            let mut f: Vec<&str> = line.split(',').collect();
+            f[1..5].fill("");
+            edited.push_str(&(f.join(",") + "\n"));
         } else if (500..503).contains(&k) {
             continue;
         } else {
