@@ -172,7 +172,13 @@ impl SpeedProfile {
             positive(&format!("speed[{i}].length_m"), seg.length_m)?;
             positive(&format!("speed[{i}].end_speed_mps"), seg.end_speed_mps)?;
             let v1 = seg.end_speed_mps;
-            let gradient_per_s = (v1 - v) / seg.length_m;
+            // A subnormal gradient would lose its precision in g τ: such a
+            // segment (a speed change below 1e-290 m/s per metre) is
+            // constant.
+            let gradient_per_s = match (v1 - v) / seg.length_m {
+                g if g.abs() < f64::MIN_POSITIVE => 0.0,
+                g => g,
+            };
             let dt = Piece::duration_s(v, v1, seg.length_m);
             let s1 = s + seg.length_m;
             if !(gradient_per_s.is_finite() && dt.is_finite() && dt > 0.0 && s1.is_finite()) {
@@ -199,8 +205,7 @@ impl SpeedProfile {
             v = v1;
         }
         push_constant(&mut pieces, t, s, v);
-        let profile = SpeedProfile { pieces };
-        Ok(profile)
+        Ok(SpeedProfile { pieces })
     }
 
     /// Times (s) at which the speed law changes (the segment ends; the
