@@ -532,8 +532,10 @@ fn estimate_on_simulated_data_reproduces_the_in_process_estimates() {
         // Line i + 1 of the file is sample i − 1 of the run.
         let k = i as i64 - 2;
         if (300..310).contains(&k) {
-            let f: Vec<&str> = line.split(',').collect();
-            edited.push_str(&format!("{},,,,,{}\n", f[0], f[5]));
+            // The four sensors empty, time and the other columns kept.
+            let mut f: Vec<&str> = line.split(',').collect();
+            f[1..5].fill("");
+            edited.push_str(&(f.join(",") + "\n"));
         } else if (500..503).contains(&k) {
             continue;
         } else {
@@ -826,10 +828,15 @@ fn simulate_with_a_delta_r_table_writes_the_truth_conicity_and_the_truth_vehicle
         "no staging left"
     );
     let (header, rows) = read_csv(&out.join("truth.csv"));
-    let n = header.len();
+    // Adjacent, after the secant conicities (columns are only appended).
+    let n = column(&header, "tan_gamma_e_3mm_true_1");
     assert_eq!(
-        &header[n - 2..],
-        ["tan_gamma_e_3mm_true_1", "tan_gamma_e_3mm_true_2"]
+        &header[n - 1..n + 2],
+        [
+            "secant_conicity_2",
+            "tan_gamma_e_3mm_true_1",
+            "tan_gamma_e_3mm_true_2"
+        ]
     );
     assert_eq!(rows.len(), 301);
     // The EN 15302 kinematic value of the table, the same every row.
@@ -838,7 +845,7 @@ fn simulate_with_a_delta_r_table_writes_the_truth_conicity_and_the_truth_vehicle
         .unwrap()
         .tan_gamma_e;
     for r in &rows {
-        for v in &r[n - 2..] {
+        for v in &r[n..n + 2] {
             assert!((v.unwrap() - want).abs() < 1e-9, "{v:?} vs {want}");
         }
     }
