@@ -42,6 +42,7 @@ struct RawConfig {
     speed_kmh: Option<f64>,
     sample_rate_hz: Option<f64>,
     start_distance_m: Option<f64>,
+    record_offset_m: Option<toml::Value>,
     vehicle: Option<toml::Table>,
     contact: Option<RawContact>,
     estimator: Option<EstimatorConfig>,
@@ -57,6 +58,19 @@ struct RawContact {
     back_to_back_mm: Option<f64>,
 }
 
+/// Where the track-geometry record lies against the recording's distance
+/// (`record_offset_m`): a feature at distance s of the recording is in the
+/// record at s + d.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RecordOffset {
+    /// Searched from the data before the filter runs (the default;
+    /// `models_rail::estimator::search_record_offset`), 0 when the data
+    /// cannot place the record.
+    Search,
+    /// Given (m); 0 when the record is known to be aligned.
+    Fixed(f64),
+}
+
 /// A resolved configuration of `conicity estimate`.
 #[derive(Debug, Clone)]
 pub struct EstimateConfig {
@@ -70,6 +84,8 @@ pub struct EstimateConfig {
     pub sample_rate_hz: Option<f64>,
     /// Bogie distance at t = 0 (m), for distance = start + speed × time.
     pub start_distance_m: f64,
+    /// The track-geometry record's offset (`record_offset_m`).
+    pub record_offset: RecordOffset,
     /// The vehicle.
     pub vehicle: VehicleParams,
     /// The nominal contact for paper Eq. 35, if configured.
@@ -121,6 +137,7 @@ impl EstimateConfig {
             speed_explicit: false,
             sample_rate_hz: None,
             start_distance_m: 0.0,
+            record_offset: RecordOffset::Search,
             vehicle: VehicleParams::design_default()?,
             contact: None,
             estimator: EstimatorConfig::default(),
@@ -207,6 +224,24 @@ impl EstimateConfig {
                 ));
             }
             config.start_distance_m = v;
+        }
+        if let Some(v) = &raw.record_offset_m {
+            config.record_offset = match v {
+                toml::Value::String(s) if s == "search" => RecordOffset::Search,
+                toml::Value::Float(f) if f.is_finite() && f.abs() <= 100.0 => {
+                    RecordOffset::Fixed(*f)
+                }
+                toml::Value::Integer(i) if i.abs() <= 100 => RecordOffset::Fixed(*i as f64),
+                other => {
+                    return Err(at(
+                        "",
+                        "record_offset_m",
+                        format!(
+                            "expected \"search\" or an offset in metres within ±100, got {other}"
+                        ),
+                    ));
+                }
+            };
         }
         if let Some(table) = &raw.vehicle {
             config.vehicle = vehicle_from_table(table, text, path)?;
@@ -324,6 +359,33 @@ mod tests {
 
     fn parse(text: &str) -> Result<EstimateConfig> {
         EstimateConfig::from_toml_str(text, Path::new("c.toml"))
+    }
+
+    #[test]
+    fn record_offset_is_searched_by_default_or_given_in_metres() {
+        assert_eq!(
+            parse("speed_kmh = 200\n").unwrap().record_offset,
+            RecordOffset::Search
+        );
+        let c = parse("record_offset_m = \"search\"\n").unwrap();
+        assert_eq!(c.record_offset, RecordOffset::Search);
+        assert_eq!(
+            parse("record_offset_m = -1.25\n").unwrap().record_offset,
+            RecordOffset::Fixed(-1.25)
+        );
+        assert_eq!(
+            parse("record_offset_m = 0\n").unwrap().record_offset,
+            RecordOffset::Fixed(0.0)
+        );
+        for bad in ["\"auto\"", "150.0", "nan"] {
+            let e = parse(&format!("speed_kmh = 200\nrecord_offset_m = {bad}\n"))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.starts_with("c.toml:2: field `record_offset_m`: expected"),
+                "{e}"
+            );
+        }
     }
 
     #[test]

@@ -1074,6 +1074,118 @@ fn estimate_follows_the_recordings_speed() {
     }
 }
 
+/// Issue 21: a track record located 1.5 m ahead of the recording's
+/// distance (`[recording] offset_m`, the simulator's convention and the
+/// estimator's: a feature at s is in the record at s + d). `estimate`
+/// searches the offset by default, applies it, and reports it; the
+/// conicity is then within issue 17's band, and the same run with the
+/// found offset configured gives the same estimate. Without the search
+/// (`record_offset_m = 0`) the same recording loses the band or flags
+/// divergence on more than 10 % of the steps. Seed
+/// 3102, chosen before any run.
+#[test]
+fn estimate_searches_the_track_records_offset() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = dir.path().join("offset.toml");
+    std::fs::write(
+        &scenario,
+        "name = \"s1002-offset\"\nspeed_kmh = 250.0\nseed = 3102\nduration_s = 40.0\n\
+         [[track.segments]]\ntype = \"tangent\"\nlength_m = 3500.0\n\
+         [track.irregularity]\nlevel = \"low\"\nmin_wavelength_m = 3.0\nmax_wavelength_m = 150.0\n\
+         [contact]\nmodel = \"profile\"\nwheel = \"s1002\"\nrail = \"60e1\"\ninclination = 40.0\ngauge_mm = 1435.0\n\
+         [recording]\noffset_m = 1.5\n",
+    )
+    .unwrap();
+    let sim = dir.path().join("sim");
+    ok(&conicity(&["simulate", s(&scenario), "--out", s(&sim)]));
+    let truth = {
+        let (th, rows) = read_csv(&sim.join("truth.csv"));
+        [1, 2].map(|i| rows[0][column(&th, &format!("tan_gamma_e_3mm_true_{i}"))].unwrap())
+    };
+    // (tanγe(3 mm), σ) per wheelset, the summary's offset, the flagged
+    // fraction and the tool's messages.
+    let run = |config: Option<&Path>| -> (Vec<(f64, f64)>, Option<f64>, f64, String) {
+        let out = dir.path().join("estimates.csv");
+        let summary = dir.path().join("summary.json");
+        let (measurements, geometry) = (
+            sim.join("measurements.csv"),
+            sim.join("track_geometry_recorded.csv"),
+        );
+        let mut args = vec![
+            "estimate",
+            "--measurements",
+            s(&measurements),
+            "--track-geometry",
+            s(&geometry),
+            "--out",
+            s(&out),
+            "--summary",
+            s(&summary),
+        ];
+        if let Some(c) = config {
+            args.extend(["--config", s(c)]);
+        }
+        let o = conicity(&args);
+        ok(&o);
+        let json: Value =
+            serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+        let w = (0..2)
+            .map(|i| {
+                let w = &json["wheelsets"][i];
+                (
+                    w["tan_gamma_e_3mm"].as_f64().unwrap_or(f64::NAN),
+                    w["tan_gamma_e_3mm_std"].as_f64().unwrap_or(f64::NAN),
+                )
+            })
+            .collect();
+        let text = format!("{}{}", stdout(&o), stderr(&o));
+        let flagged = text
+            .split("flagged divergence on ")
+            .nth(1)
+            .and_then(|t| t.split(' ').next())
+            .and_then(|n| n.parse::<f64>().ok())
+            .unwrap()
+            / 40_000.0;
+        (w, json["record_offset_m"].as_f64(), flagged, text)
+    };
+    let band = |i: usize| (0.08 * truth[i]).max(0.015);
+
+    let (searched, offset, flagged, text) = run(None);
+    let offset = offset.unwrap();
+    assert!((offset - 1.5).abs() <= 0.1, "found {offset} m: {text}");
+    assert!(text.contains("the track record is offset by +1.5"), "{text}");
+    assert!(flagged < 0.10, "{text}");
+    for i in 0..2 {
+        let (est, sd) = searched[i];
+        assert!((est - truth[i]).abs() <= band(i), "w{}: {est} against {}", i + 1, truth[i]);
+        assert!((est - truth[i]).abs() <= 2.0 * sd, "w{}: {est} ± {sd}", i + 1);
+    }
+
+    // The offset applied is the one reported.
+    let (fixed, _keep) = config_file(&format!("record_offset_m = {offset:?}\n"));
+    let (given, given_offset, _, text) = run(Some(&fixed));
+    assert_eq!(given_offset, Some(offset));
+    assert!(!text.contains("offset by"), "the search ran: {text}");
+    for i in 0..2 {
+        assert_eq!(given[i].0.to_bits(), searched[i].0.to_bits(), "w{}", i + 1);
+    }
+
+    // The same recording with the record taken as aligned.
+    let (zero, _keep) = config_file("record_offset_m = 0\n");
+    let (unsearched, zero_offset, flagged, text) = run(Some(&zero));
+    assert_eq!(zero_offset, Some(0.0));
+    let worse = flagged >= 0.10
+        || (0..2).any(|i| {
+            let e = (unsearched[i].0 - truth[i]).abs();
+            e.is_nan() || e > band(i)
+        });
+    assert!(
+        worse,
+        "aligned record as good as the searched offset: {unsearched:?} against {searched:?} \
+         (truth {truth:?}): {text}"
+    );
+}
+
 /// One run of [`estimate_default_config_on_profiled_wheels_is_accurate_and_summarised`]:
 /// simulate, estimate with the defaults, check the summary against the
 /// last row, and return each wheelset's (estimate, σ, truth, Np).

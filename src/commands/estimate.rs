@@ -15,16 +15,17 @@
 use std::path::Path;
 
 use models_rail::estimator::{
-    AlignmentRecord, ConicityEstimator, ContactModel, EstimatorSetup, ParameterPrediction,
-    SPEED_WINDOW_S, SpeedFromDistance, TrackGeometry,
+    AlignmentRecord, ConicityEstimator, ContactModel, EstimatorSetup, OffsetSample, OffsetSearch,
+    ParameterPrediction, SPEED_WINDOW_S, SpeedFromDistance, TrackGeometry, search_record_offset,
 };
+use models_rail::track::RecordedGeometryRow;
 
 use crate::cli::EstimateArgs;
-use crate::config::EstimateConfig;
+use crate::config::{EstimateConfig, RecordOffset};
 use crate::error::{Result, ToolError};
 use crate::io::{
     AtomicFile, DISTANCE_COLUMN, EstimatesWriter, MeasurementReader, MeasurementRow,
-    read_track_geometry, summarise, write_atomic,
+    TrackGeometryTable, read_track_geometry, summarise, write_atomic,
 };
 
 /// Largest deviation of an interval from a whole number of sample periods,
@@ -52,6 +53,10 @@ pub struct EstimateSummary {
     /// Per wheelset, why the conicity is not determined or should be read
     /// with care (profile contact; [`crate::io::profile_note`]).
     pub notes: [Option<String>; 2],
+    /// The track-geometry record's offset applied (m; a feature at
+    /// distance s of the recording is in the record at s + d): searched,
+    /// configured, or 0 (no record, or the search could not place it).
+    pub record_offset_m: f64,
 }
 
 /// The sample period from the first interval of the time column: the
@@ -174,6 +179,7 @@ pub fn estimate_with_summary(
              config, for the distance integrated from the start",
         ));
     }
+    let mut record_offset_m = 0.0;
     let record = match (geometry, &table) {
         (TrackGeometry::Unknown, Some(_)) => {
             eprintln!(
@@ -195,12 +201,18 @@ pub fn estimate_with_summary(
             ));
         }
         (g, Some(t)) => {
+            record_offset_m = match config.record_offset {
+                RecordOffset::Fixed(d) => d,
+                RecordOffset::Search => search_offset(measurements, t, &config)?,
+            };
+            // The record's s + d is the recording's s.
+            let distance_m: Vec<f64> = t.distance_m.iter().map(|s| s - record_offset_m).collect();
             Some(match g {
                 // An exact alignment is taken as it is.
                 TrackGeometry::Exact => {
-                    AlignmentRecord::new(&t.distance_m, &t.alignment_m, 0.0, 0.0)?
+                    AlignmentRecord::new(&distance_m, &t.alignment_m, 0.0, 0.0)?
                 }
-                _ => AlignmentRecord::for_config(&t.distance_m, &t.alignment_m, &config.estimator)?,
+                _ => AlignmentRecord::for_config(&distance_m, &t.alignment_m, &config.estimator)?,
             })
         }
     };
@@ -296,6 +308,7 @@ pub fn estimate_with_summary(
         diverging_steps: 0,
         contact: config.estimator.contact,
         notes: [None, None],
+        record_offset_m,
     };
     let mut previous_d = speed
         .advance(&first)
@@ -353,10 +366,13 @@ pub fn estimate_with_summary(
     writer.finish()?;
     // The notes come from the summary; without `--summary` a failure to
     // evaluate it only loses the notes, it does not fail the estimate.
-    let json = match summary_json {
+    let mut json = match summary_json {
         Some(_) => Some(summarise(&estimator)?),
         None => summarise(&estimator).ok(),
     };
+    if let Some(json) = &mut json {
+        json.record_offset_m = record.is_some().then_some(record_offset_m);
+    }
     if let Some(json) = &json {
         for (note, w) in summary.notes.iter_mut().zip(&json.wheelsets) {
             note.clone_from(&w.note);
@@ -436,6 +452,78 @@ impl RowSpeed {
         self.integrated = Some((d, row.time_s, v));
         Ok(d)
     }
+}
+
+/// The record's offset searched from the recording
+/// ([`search_record_offset`]): a first pass over the measurement file
+/// collects each row's distance, speed and sensors (48 bytes a row, 29 MB
+/// for ten minutes at 1 kHz), rows with a missing sensor left out. When
+/// the data cannot place the record, the warning says why and the offset
+/// is 0.
+fn search_offset(
+    measurements: &Path,
+    table: &TrackGeometryTable,
+    config: &EstimateConfig,
+) -> Result<f64> {
+    let mut reader = MeasurementReader::open(measurements, true)?;
+    let mut speed = RowSpeed::new(&reader, config.speed_mps(), config.start_distance_m);
+    let mut rows = Vec::new();
+    while let Some(row) = reader.next_row()? {
+        let d = speed
+            .advance(&row)
+            .map_err(|e| row_error(measurements, &row, e))?;
+        let [a1, a2, gyro, bogie] = row.sensors;
+        if row.sensors.iter().all(|v| v.is_finite()) {
+            rows.push(OffsetSample {
+                distance_m: d,
+                speed_mps: speed.current_mps,
+                accel_wheelset_mps2: [a1, a2],
+                accel_bogie_mps2: bogie,
+                gyro_bogie_radps: gyro,
+            });
+        }
+    }
+    let record: Vec<RecordedGeometryRow> = table
+        .distance_m
+        .iter()
+        .zip(&table.alignment_m)
+        .map(|(&distance_m, &alignment_m)| RecordedGeometryRow {
+            distance_m,
+            alignment_m,
+            curvature_per_m: 0.0,
+            cant_rad: 0.0,
+        })
+        .collect();
+    // The prediction's gravitational stiffness is the estimator's: the
+    // profile estimator's contact-angle ratio, none for a cone (left at
+    // S1002's 0.083 on a conical contact it biased d by −0.05 m,
+    // docs/estimator.md "Track-record offset").
+    let settings = OffsetSearch {
+        contact_angle_ratio_rad_per_mm: match config.estimator.contact {
+            ContactModel::Linear => 0.0,
+            ContactModel::Profile => config.estimator.profile.contact_angle_ratio_rad_per_mm,
+        },
+        ..OffsetSearch::default()
+    };
+    let found = search_record_offset(&rows, &record, &config.vehicle, &settings)
+        .map_err(|e| ToolError::Failed {
+            context: format!("{}: track-record offset search", measurements.display()),
+            source: e,
+        })?;
+    if found.resolved {
+        eprintln!(
+            "estimate: the track record is offset by {:+.3} ± {:.3} m against the recording's \
+             distance (searched; set `record_offset_m` in the config to fix it)",
+            found.offset_m, found.sigma_m
+        );
+    } else {
+        eprintln!(
+            "estimate: warning: the track record's offset could not be found ({}); it is taken \
+             as 0 (set `record_offset_m` in the config if it is known)",
+            found.reason
+        );
+    }
+    Ok(found.offset_to_use_m())
 }
 
 /// An error of a row's speed or distance, located at its line and field.

@@ -106,6 +106,10 @@ pub struct EstimateSummaryJson {
     pub contact: &'static str,
     /// Leading and trailing wheelset.
     pub wheelsets: Vec<WheelsetSummary>,
+    /// The track record's offset applied (m; a feature at distance s of the
+    /// recording was taken from the record at s + d): searched or
+    /// configured; `null` without a track record.
+    pub record_offset_m: Option<f64>,
 }
 
 /// The summary of the estimator's current estimate.
@@ -186,5 +190,9 @@ pub fn summarise(estimator: &ConicityEstimator) -> Result<EstimateSummaryJson> {
             }
         }
     }
-    Ok(EstimateSummaryJson { contact, wheelsets })
+    Ok(EstimateSummaryJson {
+        contact,
+        wheelsets,
+        record_offset_m: None,
+    })
 }
