@@ -114,20 +114,11 @@ fn paper_quick_writes_every_file_and_the_summary_contract() {
     .unwrap();
     let json: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    // A run whose filter fails numerically is a result, listed in
-    // `failures` (the estimator is still being tuned); everything else has
-    // its series and its summary.
+    // A run whose filter fails numerically would be listed in `failures`
+    // and still be a result; on the quick plan none fails (issue 21: the
+    // test passed with any number of failed runs).
     let failures = json["failures"].as_array().expect("failures array");
-    let failed = |planned: &models_rail::estimator::paper::PlannedConfig, group: &str| {
-        let c = &planned.config;
-        failures.iter().any(|f| {
-            f["scenario"] == planned.scenario.as_str()
-                && f["group"] == group
-                && f["estimator"] == c.estimator_name().as_str()
-                && f["track_geometry"] == c.track_geometry.name()
-                && f["discretisation"] == c.discretisation.name()
-        })
-    };
+    assert!(failures.is_empty(), "failed runs: {failures:?}");
     let mut completed = 0;
     for planned in &plan.configs {
         let c = &planned.config;
@@ -137,9 +128,6 @@ fn paper_quick_writes_every_file_and_the_summary_contract() {
             RunGroup::Comparison => "comparison",
             RunGroup::Best => "best",
         };
-        if failed(planned, group) {
-            continue;
-        }
         completed += 1;
         let path = out.join("series").join(&planned.scenario).join(format!(
             "{group}_{}_{}_{}.csv",
@@ -258,6 +246,29 @@ fn paper_quick_writes_every_file_and_the_summary_contract() {
                 assert!(r["np_true_per_mm"].is_null());
             }
             _ => assert_eq!(r["np_true_per_mm"].as_f64(), np_true),
+        }
+    }
+    // The best filter on the tangents ends within 3 % of the true conicity
+    // of each wheelset and converges (the quick plan's 20 s: 0.1–1.1 %
+    // off, converged in 0.7–1.5 s; a filter that stays at its initial 0.15
+    // is 16 % and 58 % off).
+    for (scenario, truth) in [("tangent-1in40", 0.178), ("tangent-1in30", 0.095)] {
+        let best = runs
+            .iter()
+            .find(|r| r["scenario"] == scenario && r["group"] == "best")
+            .unwrap_or_else(|| panic!("no best run on {scenario}"));
+        for i in 0..2 {
+            let est = best["final_estimate"][i].as_f64().unwrap();
+            assert!(
+                (est - truth).abs() <= 0.03 * truth,
+                "{scenario}, wheelset {}: {est} against {truth}",
+                i + 1
+            );
+            assert!(
+                best["convergence_time_s"][i].as_f64().is_some(),
+                "{scenario}, wheelset {} did not converge: {best}",
+                i + 1
+            );
         }
     }
     // The terminal table lists every configuration.
