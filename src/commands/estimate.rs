@@ -15,8 +15,9 @@
 use std::path::Path;
 
 use models_rail::estimator::{
-    AlignmentRecord, ConicityEstimator, ContactModel, EstimatorSetup, OffsetSample, OffsetSearch,
-    ParameterPrediction, SPEED_WINDOW_S, SpeedFromDistance, TrackGeometry, search_record_offset,
+    AlignmentRecord, ConicityEstimator, ContactModel, EstimatorSetup, OFFSET_SIGNIFICANCE,
+    OffsetSample, OffsetSearch, ParameterPrediction, SPEED_WINDOW_S, SpeedFromDistance,
+    TrackGeometry, search_record_offset,
 };
 use models_rail::track::RecordedGeometryRow;
 
@@ -505,12 +506,19 @@ fn search_offset(
         },
         ..OffsetSearch::default()
     };
-    let found = search_record_offset(&rows, &record, &config.vehicle, &settings)
-        .map_err(|e| ToolError::Failed {
+    let found = search_record_offset(&rows, &record, &config.vehicle, &settings).map_err(|e| {
+        ToolError::Failed {
             context: format!("{}: track-record offset search", measurements.display()),
             source: e,
-        })?;
-    if found.resolved {
+        }
+    })?;
+    if found.resolved && !found.significant() {
+        eprintln!(
+            "estimate: the track record's offset searched, {:+.3} ± {:.3} m, is within {} σ of \
+             0 and is not applied (set `record_offset_m` in the config if it is known)",
+            found.offset_m, found.sigma_m, OFFSET_SIGNIFICANCE
+        );
+    } else if found.resolved {
         eprintln!(
             "estimate: the track record is offset by {:+.3} ± {:.3} m against the recording's \
              distance (searched; set `record_offset_m` in the config to fix it)",

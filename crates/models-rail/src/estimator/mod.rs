@@ -38,7 +38,9 @@ pub use parameter_process::{RailParameterProcess, SmoothConicity};
 pub use profile_config::{ContactModel, ProfileSettings};
 pub use profile_estimator::{ProfileEstimator, ProfileStep, SPEED_TOLERANCE, WheelsetProfile};
 pub use profile_functional::Reported;
-pub use record_offset::{OffsetFound, OffsetSample, OffsetSearch, search_record_offset};
+pub use record_offset::{
+    OFFSET_SIGNIFICANCE, OffsetFound, OffsetSample, OffsetSearch, search_record_offset,
+};
 pub use run::{ConicityEstimator, EstimatorSetup, StepEstimate};
 pub use speed_from_distance::{SPEED_WINDOW_S, SpeedFromDistance};
 pub use track_input::{AlignmentRecord, RecordErrorModel};

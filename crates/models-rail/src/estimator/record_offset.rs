@@ -172,21 +172,47 @@ pub struct OffsetFound {
     pub reason: String,
 }
 
+/// An offset is applied only when it lies at least this many standard
+/// deviations from 0 ([`OffsetFound::offset_to_use_m`]).
+pub const OFFSET_SIGNIFICANCE: f64 = 3.0;
+
 impl OffsetFound {
-    /// The offset a caller should apply: `offset_m` when resolved, else 0.
+    /// Whether the offset is distinguishable from 0: resolved and at least
+    /// [`OFFSET_SIGNIFICANCE`] σ away from it.
+    pub fn significant(&self) -> bool {
+        self.resolved && self.offset_m.abs() >= OFFSET_SIGNIFICANCE * self.sigma_m
+    }
+
+    /// The offset a caller should apply: `offset_m` when
+    /// [`significant`](Self::significant), else 0. Below 3σ the data do not
+    /// tell the offset from an aligned record, and 0 is the better guess:
+    /// on CLI test seed 3101 (S1002/60E1, 160 km/h, 40 s, record aligned)
+    /// the search found +0.074 ± 0.038 m, and applying it turned a run on
+    /// track (tanγe(3 mm) within 1 %, 5 % of steps flagged) into one that
+    /// lost track (the leading wheelset −7 % to −16 %, 21–36 % flagged,
+    /// with and without the sensor-bias states). The threshold was chosen
+    /// after that run (docs/estimator.md, "Track-record offset").
     ///
     /// # Example
     /// ```
     /// use models_rail::estimator::OffsetFound;
-    /// let f = OffsetFound {
+    /// let mut f = OffsetFound {
     ///     offset_m: 1.5, sigma_m: 2.0, correlation: 0.1, next_peak_correlation: Some(0.1),
     ///     wheelset_offset_m: [1.5, -3.0], model_conicity: Some(0.15), overlap_m: 500.0,
     ///     resolved: false, reason: "effective correlation 0.10 below 0.50".into(),
     /// };
     /// assert_eq!(f.offset_to_use_m(), 0.0);
+    /// (f.resolved, f.sigma_m) = (true, 0.02);
+    /// assert_eq!(f.offset_to_use_m(), 1.5);
+    /// f.offset_m = 0.05; // 2.5σ
+    /// assert_eq!(f.offset_to_use_m(), 0.0);
     /// ```
     pub fn offset_to_use_m(&self) -> f64 {
-        if self.resolved { self.offset_m } else { 0.0 }
+        if self.significant() {
+            self.offset_m
+        } else {
+            0.0
+        }
     }
 }
 
