@@ -17,6 +17,7 @@ pub use measurements::{
     DISTANCE_COLUMN, MeasurementReader, MeasurementRow, REQUIRED_MEASUREMENT_COLUMNS,
 };
 pub use summary::{
-    CurvePoint, DeltaRPoint, EstimateSummaryJson, WheelsetSummary, profile_note, summarise,
+    CurvePoint, DeltaRPoint, EstimateSummaryJson, SensorBias, WheelsetSummary, profile_note,
+    summarise,
 };
 pub use track_geometry::{TrackGeometryTable, parse_track_geometry, read_track_geometry};

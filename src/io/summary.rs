@@ -14,6 +14,7 @@ use serde::Serialize;
 use models_rail::estimator::ConicityEstimator;
 use models_rail::estimator::profile_functional::CURVE_AMPLITUDES_MM;
 
+use super::measurements::REQUIRED_MEASUREMENT_COLUMNS;
 use crate::error::{Result, ToolError};
 
 /// One point of the conicity function.
@@ -99,6 +100,17 @@ pub fn profile_note(tan_gamma_e_3mm: f64, visited_amplitude_mm: [f64; 2]) -> Opt
     }
 }
 
+/// One sensor's estimated bias.
+#[derive(Debug, Clone, Serialize)]
+pub struct SensorBias {
+    /// The sensor, by its measurement column.
+    pub sensor: &'static str,
+    /// The bias (the column's unit: m/s² or rad/s).
+    pub value: f64,
+    /// Its standard deviation.
+    pub std: f64,
+}
+
 /// The summary.
 #[derive(Debug, Clone, Serialize)]
 pub struct EstimateSummaryJson {
@@ -110,6 +122,9 @@ pub struct EstimateSummaryJson {
     /// recording was taken from the record at s + d): searched or
     /// configured; `null` without a track record.
     pub record_offset_m: Option<f64>,
+    /// The sensors' estimated biases, in the order of the measurement
+    /// columns; `null` unless `[estimator.profile] sensor_bias = true`.
+    pub sensor_bias: Option<Vec<SensorBias>>,
 }
 
 /// The summary of the estimator's current estimate.
@@ -190,9 +205,17 @@ pub fn summarise(estimator: &ConicityEstimator) -> Result<EstimateSummaryJson> {
             }
         }
     }
+    let sensor_bias = estimator.profile().and_then(|p| p.sensor_bias()).map(|b| {
+        REQUIRED_MEASUREMENT_COLUMNS[1..]
+            .iter()
+            .zip(b)
+            .map(|(&sensor, (value, std))| SensorBias { sensor, value, std })
+            .collect()
+    });
     Ok(EstimateSummaryJson {
         contact,
         wheelsets,
         record_offset_m: None,
+        sensor_bias,
     })
 }

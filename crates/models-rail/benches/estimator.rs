@@ -120,20 +120,25 @@ fn bench(c: &mut Criterion) {
             });
         }
     }
-    // The profile estimator (issue 17): 18 states, 80 parameters, 6 rows,
-    // the EN 15302 refresh every 0.1 s included (exact geometry here, as
-    // the linear runs above).
-    let config = EstimatorConfig {
-        contact: ContactModel::Profile,
-        track_geometry: TrackGeometry::Exact,
-        ..Default::default()
-    };
-    let make = || {
-        ConicityEstimator::new(&config, EstimatorSetup::for_scenario(&scenario)).expect("estimator")
-    };
-    bench_stream(&mut group, "profile/rk4", &data, make, |est, (y, a)| {
-        black_box(est.step_with_alignment(y, *a).expect("step"));
-    });
+    // The profile estimator (issue 17): 18 states (22 with issue 21's four
+    // sensor biases: `profile_bias`), 80 parameters, 6 rows, the EN 15302
+    // refresh every 0.1 s included (exact geometry here, as the linear
+    // runs above).
+    for (id, sensor_bias) in [("profile/rk4", false), ("profile_bias/rk4", true)] {
+        let mut config = EstimatorConfig {
+            contact: ContactModel::Profile,
+            track_geometry: TrackGeometry::Exact,
+            ..Default::default()
+        };
+        config.profile.sensor_bias = sensor_bias;
+        let make = || {
+            ConicityEstimator::new(&config, EstimatorSetup::for_scenario(&scenario))
+                .expect("estimator")
+        };
+        bench_stream(&mut group, id, &data, make, |est, (y, a)| {
+            black_box(est.step_with_alignment(y, *a).expect("step"));
+        });
+    }
     group.finish();
 
     // The bare filters, fast and general, on one configuration (the

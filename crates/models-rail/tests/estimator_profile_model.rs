@@ -178,13 +178,28 @@ fn model(
     centring: usize,
     nuisance: &[Nuisance],
 ) -> ProfileConicityModel {
+    model_with_bias(which, smoothing_mm, centring, false, nuisance)
+}
+
+/// [`model`], with the four sensor-bias states before the centring states
+/// when `bias`.
+fn model_with_bias(
+    which: usize,
+    smoothing_mm: f64,
+    centring: usize,
+    bias: bool,
+    nuisance: &[Nuisance],
+) -> ProfileConicityModel {
     let p = VehicleParams::design_default().unwrap();
     let layout = ProfileLayout::new(KnotGrid::uniform(8.0, 0.5).unwrap(), nuisance.to_vec())
         .unwrap()
         .with_free_centre_knot()
         .with_smoothing(smoothing_mm)
         .unwrap();
-    let m = ProfileConicityModel::new(&p, 250.0 / 3.6, alignment(which), layout).unwrap();
+    let mut m = ProfileConicityModel::new(&p, 250.0 / 3.6, alignment(which), layout).unwrap();
+    if bias {
+        m = m.with_bias_states().unwrap();
+    }
     match centring {
         0 => m,
         1 => m.with_centring_rows(),
@@ -199,7 +214,7 @@ proptest! {
     /// neighbouring knots); nuisance parameters within ±30 % of nominal.
     #[test]
     fn jacobians_match_central_differences(
-        x in state(20),
+        x in state(24),
         lambda in 0.05..0.4f64,
         dev in prop::collection::vec(-1.0..1.0f64, 66),
         scales in prop::collection::vec(0.7..1.3f64, 14),
@@ -208,8 +223,9 @@ proptest! {
         which in 0usize..3,
         smoothing in prop::sample::select(vec![0.0, 0.15, 0.25]),
         centring in 0usize..3,
+        bias in any::<bool>(),
     ) {
-        let m = model(which, smoothing, centring, &ALL_NUISANCE);
+        let m = model_with_bias(which, smoothing, centring, bias, &ALL_NUISANCE);
         let n = m.state_dim();
         let mut theta = m.nominal_theta(lambda);
         for (t, d) in theta.iter_mut().zip(&dev) {
@@ -240,7 +256,7 @@ proptest! {
         // The measurement uses the alignment of the last prediction.
         m.set_measurement_alignment([u[0], u[1]]);
         for c in check(&Rk4::new(m), &x[..n], &theta, &u, dt) {
-            prop_assert!(c.passed(), "alignment {which}, smoothing {smoothing}, centring {centring}: {c:?}");
+            prop_assert!(c.passed(), "alignment {which}, smoothing {smoothing}, centring {centring}, bias {bias}: {c:?}");
         }
     }
 }
@@ -304,6 +320,88 @@ fn the_model_at_another_speed_is_the_linear_model_built_at_that_speed() {
     let m = model(2, 0.0, 2, &[]);
     assert!(m.at_speed(-1.0).is_err() && m.at_speed(f64::NAN).is_err());
     assert_eq!(m.at_speed(30.0).unwrap().state_dim(), m.state_dim());
+}
+
+/// The sensor-bias states add to their own sensor and to nothing else: at
+/// the same physical state, the model with bias states b reads the model
+/// without them plus b, sensor by sensor; its physical derivative is the
+/// same and the biases are constant; both Jacobians have a unit entry in
+/// the sensor's row and nothing else in the bias columns. `at_speed` keeps
+/// them where they were, and they cannot be added twice or after the
+/// centring states.
+#[test]
+fn bias_states_add_to_their_sensor_and_nothing_else() {
+    use kalman::discretize::ContinuousJacobian;
+    for which in 0..3 {
+        let plain = model(which, 0.15, 2, &ALL_NUISANCE);
+        let biased = model_with_bias(which, 0.15, 2, true, &ALL_NUISANCE);
+        let (n0, n) = (plain.state_dim(), biased.state_dim());
+        assert_eq!(n, n0 + 4);
+        let first = biased.bias_index(0).unwrap();
+        assert_eq!(
+            first,
+            n0 - 2,
+            "after the record errors, before the centring states"
+        );
+        assert_eq!(biased.bias_index(4), None);
+        let theta = plain.nominal_theta(0.2);
+        let mut x0 = vec![0.0; n0];
+        for (i, v) in x0.iter_mut().enumerate() {
+            *v = 1e-3 * ((i as f64) * 0.9 + 0.3).sin();
+        }
+        let b = [0.05, -0.07, 2e-4, 0.03];
+        // The biased state: the plain one with b inserted before the centring states.
+        let mut x = x0[..first].to_vec();
+        x.extend_from_slice(&b);
+        x.extend_from_slice(&x0[first..]);
+        let u = [4e-4, -2e-4];
+        let (mut d0, mut d) = (vec![0.0; n0], vec![0.0; n]);
+        plain.derivative(&x0, &theta, &u, &mut d0).unwrap();
+        biased.derivative(&x, &theta, &u, &mut d).unwrap();
+        let (mut y0, mut y) = (vec![0.0; 6], vec![0.0; 6]);
+        plain.set_measurement_alignment(u);
+        biased.set_measurement_alignment(u);
+        plain.measure(&x0, &theta, &mut y0).unwrap();
+        biased.measure(&x, &theta, &mut y).unwrap();
+        for r in 0..4 {
+            let want = y0[r] + b[r];
+            assert!(
+                (y[r] - want).abs() <= 1e-12 * want.abs().max(1.0),
+                "alignment {which}, sensor {r}: {} vs {want}",
+                y[r]
+            );
+        }
+        assert_eq!(y[4..], y0[4..], "the centring rows");
+        for i in 0..first {
+            assert_eq!(d[i].to_bits(), d0[i].to_bits(), "state {i}");
+        }
+        assert_eq!(&d[first..first + 4], &[0.0; 4]);
+        assert_eq!(d[first + 4..], d0[first..]);
+        let mut h = Mat::<f64>::zeros(6, n);
+        biased.dh_dx(&x, &theta, h.as_mut()).unwrap();
+        let mut a = Mat::<f64>::zeros(n, n);
+        biased.dfc_dx(&x, &theta, &u, a.as_mut()).unwrap();
+        for k in 0..4 {
+            for r in 0..6 {
+                assert_eq!(
+                    h[(r, first + k)],
+                    if r == k { 1.0 } else { 0.0 },
+                    "H[{r}, bias {k}]"
+                );
+            }
+            for i in 0..n {
+                assert_eq!(a[(i, first + k)], 0.0, "A[{i}, bias {k}]");
+                assert_eq!(a[(first + k, i)], 0.0, "A[bias {k}, {i}]");
+            }
+        }
+        let slower = biased.at_speed(30.0).unwrap();
+        assert_eq!((slower.state_dim(), slower.bias_index(0)), (n, Some(first)));
+        assert!(biased.clone().with_bias_states().is_err());
+        assert!(
+            plain.clone().with_bias_states().is_err(),
+            "after the centring states"
+        );
+    }
 }
 
 fn assert_cone_is_linear(linear: &ConicityModel, profile: &ProfileConicityModel, what: &str) {
@@ -554,8 +652,8 @@ proptest! {
     /// for bit.
     #[test]
     fn sparse_param_jacobian_is_the_dense_one(
-        x1 in state(20),
-        x2 in state(20),
+        x1 in state(24),
+        x2 in state(24),
         lambda in 0.05..0.4f64,
         dev in prop::collection::vec(-1.0..1.0f64, 66),
         scales in prop::collection::vec(0.7..1.3f64, 14),
@@ -565,8 +663,9 @@ proptest! {
         smoothing in prop::sample::select(vec![0.0, 0.15, 0.25]),
         centring in 0usize..3,
         dt in prop::sample::select(vec![1e-3, 4e-3]),
+        bias in any::<bool>(),
     ) {
-        let fresh = || model(which, smoothing, centring, &ALL_NUISANCE);
+        let fresh = || model_with_bias(which, smoothing, centring, bias, &ALL_NUISANCE);
         let m = fresh();
         let n = m.state_dim();
         let mut theta = m.nominal_theta(lambda);

@@ -19,7 +19,11 @@
 //! 4. A NIS above `reset_nis` is a loss of track: the state covariance is
 //!    reset to the tracking filter's, as it was when the parameters were
 //!    first released (cross-covariances with the parameters cleared), and
-//!    the parameters are held for `rehold_s`.
+//!    the parameters are held for `rehold_s`. The sensor biases keep
+//!    their own covariance (a lost track says nothing about the sensors).
+//!
+//! With `sensor_bias` four random-walk states carry each sensor's bias
+//! (docs/estimator.md, "Sensor bias").
 //!
 //! Two centring states, each wheelset's displacement relative to the rails
 //! low-passed with `centring_time_s`, are measured as zero with
@@ -56,16 +60,25 @@ const MM: usize = N_MEASUREMENTS + 2;
 const N_RECORDED: usize = 20;
 /// States with exact track geometry: 16 and two centring states.
 const N_EXACT: usize = 18;
+/// The sensor-bias states, when estimated (before the centring states).
+const N_BIAS: usize = N_MEASUREMENTS;
 
 type Model = DiscreteModel<ProfileConicityModel>;
 type RecordedFilter = SmallStaticJointEkf<f64, Model, N_RECORDED, P, { N_RECORDED + P }, MM>;
 type ExactFilter = SmallStaticJointEkf<f64, Model, N_EXACT, P, { N_EXACT + P }, MM>;
+type RecordedBiasFilter =
+    SmallStaticJointEkf<f64, Model, { N_RECORDED + N_BIAS }, P, { N_RECORDED + N_BIAS + P }, MM>;
+type ExactBiasFilter =
+    SmallStaticJointEkf<f64, Model, { N_EXACT + N_BIAS }, P, { N_EXACT + N_BIAS + P }, MM>;
 
-/// The fixed-size filter for the track geometry at hand.
+/// The fixed-size filter for the track geometry at hand, with or without
+/// the sensor-bias states.
 #[derive(Debug)]
 enum Filter {
     Recorded(Box<RecordedFilter>),
     Exact(Box<ExactFilter>),
+    RecordedBias(Box<RecordedBiasFilter>),
+    ExactBias(Box<ExactBiasFilter>),
 }
 
 macro_rules! with_filter {
@@ -73,6 +86,8 @@ macro_rules! with_filter {
         match $self {
             Filter::Recorded($f) => $e,
             Filter::Exact($f) => $e,
+            Filter::RecordedBias($f) => $e,
+            Filter::ExactBias($f) => $e,
         }
     };
 }
@@ -205,6 +220,8 @@ pub struct ProfileEstimator {
     layout: ProfileLayout,
     filter: Filter,
     n: usize,
+    /// The first of the sensor-bias states, if estimated.
+    bias_first: Option<usize>,
     dt: f64,
     /// The running speed the model is built for (m/s).
     speed_mps: f64,
@@ -219,6 +236,9 @@ pub struct ProfileEstimator {
     /// parameters are first released (the states have converged, the
     /// parameters not yet moved): what the track-loss reset restores.
     p_x_tracking: Mat<f64>,
+    /// What a reset restores: the tracking covariance with the sensor
+    /// biases' current block (preallocated: a reset is part of a step).
+    p_x_reset: Mat<f64>,
     tracking_taken: bool,
     estimated: [bool; P],
     frozen_all: [bool; P],
@@ -235,12 +255,35 @@ pub struct ProfileEstimator {
     steps: u64,
 }
 
-/// The state covariance of the prior, n × n.
-fn state_prior(config: &EstimatorConfig, alignment: AlignmentModel, n: usize) -> Vec<f64> {
+/// One fixed-size filter, built and boxed in a stack frame of its own. The
+/// filters keep their covariance and workspace inline (over 100 KB each at
+/// N + P = 104), every move of one by value is a copy on the stack, and
+/// building the four variants inside `ProfileEstimator::new` made its frame
+/// overflow the 2 MiB stack of a worker thread (`conicity paper`).
+#[inline(never)]
+fn boxed<const N: usize, const Z: usize>(
+    model: Model,
+    config: JointEkfConfig<f64>,
+    gate: f64,
+) -> Result<Box<SmallStaticJointEkf<f64, Model, N, P, Z, MM>>> {
+    Ok(Box::new(
+        SmallStaticJointEkf::new(model, config)?.with_innovation_gate(gate)?,
+    ))
+}
+
+/// The state covariance of the prior (its diagonal).
+fn state_prior(config: &EstimatorConfig, model: &ProfileConicityModel) -> Vec<f64> {
+    let n = model.state_dim();
     let mut p0 = initial_variances(config, n);
-    if let AlignmentModel::RecordedWithError { sigma_m, .. } = alignment {
+    if let AlignmentModel::RecordedWithError { sigma_m, .. } = model.alignment() {
         for i in 0..2 {
             p0[alignment_error_index(i)] = sigma_m * sigma_m;
+        }
+    }
+    let s = &config.profile;
+    for (sensor, sd) in bias_sd(s).into_iter().enumerate() {
+        if let Some(k) = model.bias_index(sensor) {
+            p0[k] = sd * sd;
         }
     }
     // The centring states (the last two): a 1 mm prior.
@@ -248,6 +291,21 @@ fn state_prior(config: &EstimatorConfig, alignment: AlignmentModel, n: usize) ->
         *v = 1e-6;
     }
     p0
+}
+
+/// The prior σ of each sensor's bias, in the order of the measurement.
+fn bias_sd(s: &ProfileSettings) -> [f64; N_BIAS] {
+    let (a, g) = (s.accel_bias_sd_mps2, s.gyro_bias_sd_radps);
+    [a, a, g, a]
+}
+
+/// The random-walk intensity of each sensor's bias (per √s).
+fn bias_walk(s: &ProfileSettings) -> [f64; N_BIAS] {
+    let (a, g) = (
+        s.accel_bias_walk_mps2_per_sqrt_s,
+        s.gyro_bias_walk_radps_per_sqrt_s,
+    );
+    [a, a, g, a]
 }
 
 impl ProfileEstimator {
@@ -298,12 +356,14 @@ impl ProfileEstimator {
         let layout = ProfileLayout::new(grid, nuisance_order())?
             .with_free_centre_knot()
             .with_smoothing(settings.smoothing_mm)?;
-        let model = ProfileConicityModel::new(&setup.vehicle, v, alignment, layout.clone())?
-            .with_centring_states(settings.centring_time_s)?;
+        let mut model = ProfileConicityModel::new(&setup.vehicle, v, alignment, layout.clone())?;
+        if settings.sensor_bias {
+            model = model.with_bias_states()?;
+        }
+        let model = model.with_centring_states(settings.centring_time_s)?;
         let n = model.state_dim();
-        let model = DiscreteModel::new(model, config.discretisation);
 
-        let p0 = state_prior(config, alignment, n);
+        let p0 = state_prior(config, &model);
         let mut q = process_noise_diagonal(config, dt);
         if let AlignmentModel::RecordedWithError { tau_s, sigma_m } = alignment {
             for _ in 0..2 {
@@ -311,6 +371,13 @@ impl ProfileEstimator {
             }
         }
         q.resize(n, 0.0);
+        for (sensor, w) in bias_walk(&settings).into_iter().enumerate() {
+            if let Some(k) = model.bias_index(sensor) {
+                q[k] = w * w * dt;
+            }
+        }
+        let bias_first = model.bias_index(0);
+        let model = DiscreteModel::new(model, config.discretisation);
         let (theta0, p_theta0) = prior(&layout, &settings, config.initial_conicity)?;
         let (sa, sg) = (
             config.sensor_noise.accel_mps2,
@@ -332,13 +399,12 @@ impl ProfileEstimator {
         );
         jc.nis_window = window;
         let gate = settings.innovation_gate;
-        let mut filter = match alignment {
-            AlignmentModel::RecordedWithError { .. } => Filter::Recorded(Box::new(
-                RecordedFilter::new(model, jc)?.with_innovation_gate(gate)?,
-            )),
-            _ => Filter::Exact(Box::new(
-                ExactFilter::new(model, jc)?.with_innovation_gate(gate)?,
-            )),
+        let recorded = matches!(alignment, AlignmentModel::RecordedWithError { .. });
+        let mut filter = match (recorded, settings.sensor_bias) {
+            (true, false) => Filter::Recorded(boxed(model, jc, gate)?),
+            (false, false) => Filter::Exact(boxed(model, jc, gate)?),
+            (true, true) => Filter::RecordedBias(boxed(model, jc, gate)?),
+            (false, true) => Filter::ExactBias(boxed(model, jc, gate)?),
         };
         with_filter!(&mut filter, f => f.set_gate_holds_parameters(settings.gate_holds_parameters));
         let mut estimated = [false; P];
@@ -362,6 +428,7 @@ impl ProfileEstimator {
             layout,
             filter,
             n,
+            bias_first,
             dt,
             speed_mps: v,
             q_x: q,
@@ -369,6 +436,7 @@ impl ProfileEstimator {
             r_base,
             r_now: diag(&r_base),
             p_x_tracking: Mat::zeros(n, n),
+            p_x_reset: Mat::zeros(n, n),
             tracking_taken: false,
             estimated,
             frozen_all: [true; P],
@@ -534,7 +602,25 @@ impl ProfileEstimator {
             // state tens of millimetres off (seen on research seed 304: a
             // reset at −5 mm, −34 mm 0.4 s later), and the reset that was
             // to recover the track lost it.
-            let p = self.p_x_tracking.as_ref();
+            //
+            // The sensor biases keep their own covariance, uncoupled from
+            // the rest: losing the track says nothing about the sensors, and
+            // reopening them at every reset let a run that lost track
+            // repeatedly walk its biases to ten times their prior (research
+            // seed 304: −1.2 m/s² and 0.07 rad/s).
+            self.p_x_reset.copy_from(&self.p_x_tracking);
+            if let Some(first) = self.bias_first {
+                let now = with_filter!(&self.filter, f => f.state_covariance());
+                let bias = first..first + N_BIAS;
+                for j in 0..self.n {
+                    for i in bias.clone() {
+                        let v = if bias.contains(&j) { now[(i, j)] } else { 0.0 };
+                        self.p_x_reset[(i, j)] = v;
+                        self.p_x_reset[(j, i)] = v;
+                    }
+                }
+            }
+            let p = self.p_x_reset.as_ref();
             with_filter!(&mut self.filter, f => f.reset_state_covariance(p))?;
             let frozen = self.frozen_all;
             with_filter!(&mut self.filter, f => f.set_frozen_params(&frozen))?;
@@ -662,8 +748,23 @@ impl ProfileEstimator {
         self.last
     }
 
+    /// The estimated sensor biases `[a_w1, a_w2, ω_b, a_b]` (m/s², rad/s)
+    /// and their standard deviations, `None` unless
+    /// [`ProfileSettings::sensor_bias`] is set. On tangent track the
+    /// common part of the accelerometer biases and the cant estimate are
+    /// one direction to the sensors, so that part comes from the priors
+    /// ([`ProfileConicityModel::with_bias_states`]).
+    pub fn sensor_bias(&self) -> Option<[(f64, f64); N_BIAS]> {
+        let first = self.bias_first?;
+        let (x, p) = (self.state(), self.state_covariance());
+        Some(std::array::from_fn(|k| {
+            (x[first + k], p[(first + k, first + k)].max(0.0).sqrt())
+        }))
+    }
+
     /// The state estimate (16 states, the record errors with recorded
-    /// geometry, the two centring states).
+    /// geometry, the sensor biases when estimated, the two centring
+    /// states).
     pub fn state(&self) -> &[f64] {
         with_filter!(&self.filter, f => f.state())
     }
@@ -727,40 +828,64 @@ mod tests {
 
     #[test]
     fn a_track_loss_reset_restores_the_tracking_covariance_not_the_prior() {
-        let mut scenario = Scenario::paper("tangent-1in40").unwrap();
-        scenario.duration_s = 3.6;
-        let config = EstimatorConfig {
-            track_geometry: TrackGeometry::Exact,
-            ..Default::default()
-        };
-        let mut est =
-            ProfileEstimator::new(&config, EstimatorSetup::for_scenario(&scenario)).unwrap();
-        let prior_var = est.state_covariance()[(1, 1)];
-        let mut resets = Vec::new();
-        for sample in Simulator::new(&scenario).unwrap().skip(1) {
-            let s = sample.unwrap();
-            let mut y = s.measurement.to_array();
-            // A sensor glitch at 3.5 s (after the hold and the first
-            // second of release): far beyond reset_nis.
-            if (s.time_s - 3.5).abs() < 1e-9 {
-                y[0] += 1e3;
+        for sensor_bias in [false, true] {
+            let mut scenario = Scenario::paper("tangent-1in40").unwrap();
+            scenario.duration_s = 3.6;
+            let mut config = EstimatorConfig {
+                track_geometry: TrackGeometry::Exact,
+                ..Default::default()
+            };
+            config.profile.sensor_bias = sensor_bias;
+            let mut est =
+                ProfileEstimator::new(&config, EstimatorSetup::for_scenario(&scenario)).unwrap();
+            let prior_var = est.state_covariance()[(1, 1)];
+            let n = est.state_dim();
+            let bias = est.bias_first.map(|b| b..b + N_BIAS);
+            assert_eq!(bias.is_some(), sensor_bias);
+            let mut resets = Vec::new();
+            let mut before = Mat::<f64>::zeros(n, n);
+            for sample in Simulator::new(&scenario).unwrap().skip(1) {
+                let s = sample.unwrap();
+                let mut y = s.measurement.to_array();
+                // A sensor glitch at 3.5 s (after the hold and the first
+                // second of release): far beyond reset_nis.
+                if (s.time_s - 3.5).abs() < 1e-9 {
+                    y[0] += 1e3;
+                }
+                before.copy_from(est.state_covariance());
+                let step = est.step_with_alignment(&y, s.truth.alignment_m).unwrap();
+                if step.reset {
+                    resets.push((s.time_s, est.state_covariance()[(1, 1)]));
+                    if let Some(bias) = bias.clone() {
+                        // The biases are not reopened: their variances no
+                        // larger than before the glitch's step (plus its
+                        // random-walk increment), uncoupled from the rest.
+                        let p = est.state_covariance();
+                        for i in bias.clone() {
+                            let q = est.q_x[i];
+                            assert!(
+                                p[(i, i)] > 0.0 && p[(i, i)] <= before[(i, i)] + q,
+                                "bias {i}"
+                            );
+                            for j in (0..n).filter(|j| !bias.contains(j)) {
+                                assert_eq!(p[(i, j)], 0.0, "bias {i} and state {j}");
+                            }
+                        }
+                    }
+                }
             }
-            let step = est.step_with_alignment(&y, s.truth.alignment_m).unwrap();
-            if step.reset {
-                resets.push((s.time_s, est.state_covariance()[(1, 1)]));
-            }
+            assert_eq!(resets.len(), 1, "{resets:?}");
+            let (t, var) = resets[0];
+            assert!((t - 3.5).abs() < 1e-9, "{resets:?}");
+            // The tracking filter knows the wheelset's displacement to a
+            // fraction of a millimetre; the prior's 5 mm is what threw the
+            // state off after a reset.
+            assert!(
+                var < 1e-2 * prior_var,
+                "{var} against the prior's {prior_var}"
+            );
+            assert!(var > 0.0);
+            assert_eq!(est.resets(), 1);
         }
-        assert_eq!(resets.len(), 1, "{resets:?}");
-        let (t, var) = resets[0];
-        assert!((t - 3.5).abs() < 1e-9, "{resets:?}");
-        // The tracking filter knows the wheelset's displacement to a
-        // fraction of a millimetre; the prior's 5 mm is what threw the
-        // state off after a reset.
-        assert!(
-            var < 1e-2 * prior_var,
-            "{var} against the prior's {prior_var}"
-        );
-        assert!(var > 0.0);
-        assert_eq!(est.resets(), 1);
     }
 }

@@ -620,6 +620,9 @@ pub struct ProfileConicityModel {
     /// The centring prior ([`ProfileConicityModel::with_centring_rows`],
     /// [`ProfileConicityModel::with_centring_states`]).
     centring: Centring,
+    /// Index of the first of the four sensor-bias states
+    /// ([`ProfileConicityModel::with_bias_states`]).
+    bias_first: Option<usize>,
     /// A and H at the last scale factors seen: a filter step evaluates the
     /// model some twenty times at one θ, and forming `base + Σ s_j part_j`
     /// each time was most of the step's cost.
@@ -752,6 +755,7 @@ impl ProfileConicityModel {
             spin_per_mass: params.f23_nm / (params.r0_m * params.m_w_kg),
             measurement_alignment: Cell::new([0.0; 2]),
             centring: Centring::None,
+            bias_first: None,
             scaled: RefCell::new(Scaled::empty()),
             delta_r_memo: RefCell::new([DeltaRMemo::EMPTY; 2]),
         })
@@ -807,6 +811,75 @@ impl ProfileConicityModel {
         Ok(self)
     }
 
+    /// Adds four sensor-bias states after the others, one per sensor in
+    /// the order of the measurement `[a_w1, a_w2, ω_b, a_b]` (m/s², rad/s):
+    /// constant in the model (`ḃ = 0`; the filter gives them a random walk)
+    /// and added to their sensor's reading. MEMS accelerometers are offset
+    /// by 0.01–0.1 m/s² and drift with temperature (issue 21); a common
+    /// offset of the three accelerometers looks like cant and the filter
+    /// could absorb it, but an offset between the axle boxes cannot be a
+    /// steady lateral force on one wheelset only, and without these states
+    /// it pushed the wheelsets off their rolling centre.
+    ///
+    /// The common part of the accelerometer biases and the cant estimate
+    /// are one direction to the sensors on tangent track: the bias priors
+    /// share it out, and neither is a measurement of the other.
+    ///
+    /// # Errors
+    /// [`RailError::InvalidParameter`] if the bias states are there already
+    /// or the centring states are (these come last, so the bias states go
+    /// before them: call this first).
+    ///
+    /// # Example
+    /// ```
+    /// use models_rail::estimator::AlignmentModel;
+    /// use models_rail::estimator::profile_model::{KnotGrid, ProfileConicityModel, ProfileLayout};
+    /// use models_rail::vehicle::VehicleParams;
+    /// let layout = ProfileLayout::new(KnotGrid::uniform(6.0, 0.5)?, vec![])?;
+    /// let p = VehicleParams::design_default()?;
+    /// let model = ProfileConicityModel::new(&p, 250.0 / 3.6, AlignmentModel::Input, layout)?
+    ///     .with_bias_states()?
+    ///     .with_centring_states(1.0)?;
+    /// assert_eq!(model.state_dim(), 16 + 4 + 2);
+    /// assert_eq!(model.bias_index(2), Some(18)); // the gyro's
+    /// assert!(model.clone().with_bias_states().is_err());
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
+    pub fn with_bias_states(mut self) -> Result<Self> {
+        if self.bias_first.is_some() || self.centring != Centring::None {
+            return Err(RailError::invalid(
+                "estimator.profile.sensor_bias",
+                "the bias states go once, before the centring prior",
+            ));
+        }
+        let n0 = self.n;
+        let n = n0 + N_MEASUREMENTS;
+        let grow = |m: &Mat<f64>, rows: usize| -> Mat<f64> {
+            let mut g = Mat::zeros(rows, n);
+            g.as_mut().submatrix_mut(0, 0, m.nrows(), n0).copy_from(m);
+            g
+        };
+        // ḃ = 0: the new rows and columns of A are zero, the parts keep
+        // their entries; each sensor reads its own bias.
+        self.a.base = grow(&self.a.base, n);
+        self.h.base = grow(&self.h.base, N_MEASUREMENTS);
+        for r in 0..N_MEASUREMENTS {
+            self.h.base[(r, n0 + r)] = 1.0;
+        }
+        self.n = n;
+        self.bias_first = Some(n0);
+        *self.scaled.get_mut() = Scaled::empty();
+        Ok(self)
+    }
+
+    /// The state index of sensor `sensor`'s bias (0–3 in the order of the
+    /// measurement), `None` without bias states or for another index.
+    pub fn bias_index(&self, sensor: usize) -> Option<usize> {
+        self.bias_first
+            .filter(|_| sensor < N_MEASUREMENTS)
+            .map(|first| first + sensor)
+    }
+
     /// The same model at running speed `speed_mps` (m/s): every entry that
     /// depends on the speed recomputed (the creep damping ∝ 1/v, the
     /// centrifugal v²κ, the gyro's vκ, DESIGN.md §3; the record error's
@@ -848,7 +921,10 @@ impl ProfileConicityModel {
             }
             other => other,
         };
-        let model = Self::new(&self.params, speed_mps, alignment, self.layout.clone())?;
+        let mut model = Self::new(&self.params, speed_mps, alignment, self.layout.clone())?;
+        if self.bias_first.is_some() {
+            model = model.with_bias_states()?;
+        }
         Ok(match self.centring {
             Centring::None => model,
             Centring::Rows => model.with_centring_rows(),
@@ -861,7 +937,8 @@ impl ProfileConicityModel {
         &self.layout
     }
 
-    /// Number of states (16, or 18 with the record-error states).
+    /// Number of states: 16, 2 more with the record-error states, 4 with
+    /// the sensor biases, 2 with the centring states.
     pub fn state_dim(&self) -> usize {
         self.n
     }
