@@ -1164,12 +1164,24 @@ fn estimate_searches_the_track_records_offset() {
     let (searched, offset, flagged, text) = run(None);
     let offset = offset.unwrap();
     assert!((offset - 1.5).abs() <= 0.1, "found {offset} m: {text}");
-    assert!(text.contains("the track record is offset by +1.5"), "{text}");
+    assert!(
+        text.contains("the track record is offset by +1.5"),
+        "{text}"
+    );
     assert!(flagged < 0.10, "{text}");
     for i in 0..2 {
         let (est, sd) = searched[i];
-        assert!((est - truth[i]).abs() <= band(i), "w{}: {est} against {}", i + 1, truth[i]);
-        assert!((est - truth[i]).abs() <= 2.0 * sd, "w{}: {est} ± {sd}", i + 1);
+        assert!(
+            (est - truth[i]).abs() <= band(i),
+            "w{}: {est} against {}",
+            i + 1,
+            truth[i]
+        );
+        assert!(
+            (est - truth[i]).abs() <= 2.0 * sd,
+            "w{}: {est} ± {sd}",
+            i + 1
+        );
     }
 
     // The offset applied is the one reported.
