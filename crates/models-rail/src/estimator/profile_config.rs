@@ -166,11 +166,12 @@ pub struct ProfileSettings {
     /// Whether each sensor's bias is estimated: four random-walk states
     /// ([`ProfileConicityModel::with_bias_states`](super::profile_model::ProfileConicityModel::with_bias_states)),
     /// with the priors and drifts below. Off by default: in issue 21's
-    /// study of service-like recordings it was as good or better on every
-    /// case and is what meets that issue's acceptance with everything
-    /// together, but turned on by default it failed CI checks of the
-    /// default configuration that pass without it (docs/estimator.md,
-    /// "Sensor bias"). Set it for recordings from MEMS sensors.
+    /// study of service-like recordings it came within a seed of the
+    /// estimator without it on each disturbance alone and is what meets
+    /// that issue's acceptance with everything together, but turned on by
+    /// default it failed CI checks of the default configuration that pass
+    /// without it (docs/estimator.md, "Sensor bias"). Set it for
+    /// recordings from MEMS sensors.
     pub sensor_bias: bool,
     /// Prior 1σ of each accelerometer's bias (m/s²): MEMS offsets of
     /// 0.01–0.1 m/s² (issue 21), so 0.1.
