@@ -231,7 +231,9 @@ impl EstimateConfig {
                 toml::Value::Float(f) if f.is_finite() && f.abs() <= 100.0 => {
                     RecordOffset::Fixed(*f)
                 }
-                toml::Value::Integer(i) if i.abs() <= 100 => RecordOffset::Fixed(*i as f64),
+                toml::Value::Integer(i) if (-100..=100).contains(i) => {
+                    RecordOffset::Fixed(*i as f64)
+                }
                 other => {
                     return Err(at(
                         "",
@@ -377,7 +379,9 @@ mod tests {
             parse("record_offset_m = 0\n").unwrap().record_offset,
             RecordOffset::Fixed(0.0)
         );
-        for bad in ["\"auto\"", "150.0", "nan"] {
+        // i64::MIN, whose absolute value overflows an i64: the range is
+        // checked without taking it.
+        for bad in ["\"auto\"", "150.0", "nan", "101", "-9223372036854775808"] {
             let e = parse(&format!("speed_kmh = 200\nrecord_offset_m = {bad}\n"))
                 .unwrap_err()
                 .to_string();
