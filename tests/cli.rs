@@ -1018,48 +1018,17 @@ fn estimate_follows_the_recordings_speed() {
     std::fs::write(&paths[0], with_speed).unwrap();
     std::fs::write(&paths[1], without).unwrap();
     let (config, _keep) = config_file("speed_kmh = 160.0\n");
+    let geometry = sim.join("track_geometry_recorded.csv");
     let run = |measurements: &Path, config: Option<&Path>| -> (Vec<(f64, f64)>, String) {
-        let out = dir.path().join("estimates.csv");
-        let summary = dir.path().join("summary.json");
-        let geometry = sim.join("track_geometry_recorded.csv");
-        let mut args = vec![
-            "estimate",
-            "--measurements",
-            s(measurements),
-            "--track-geometry",
-            s(&geometry),
-            "--out",
-            s(&out),
-            "--summary",
-            s(&summary),
-        ];
-        if let Some(c) = config {
-            args.extend(["--config", s(c)]);
-        }
-        let o = conicity(&args);
-        ok(&o);
-        let json: Value =
-            serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
-        let w = (0..2)
-            .map(|i| {
-                let w = &json["wheelsets"][i];
-                (
-                    w["tan_gamma_e_3mm"].as_f64().unwrap_or(f64::NAN),
-                    w["tan_gamma_e_3mm_std"].as_f64().unwrap_or(f64::NAN),
-                )
-            })
-            .collect();
-        (w, format!("{}{}", stdout(&o), stderr(&o)))
+        let (w, _, text) = estimate_recorded(dir.path(), measurements, &geometry, config);
+        (w, text)
     };
     let (reference, text) = run(&paths[1], Some(&config));
     let truth = {
         let (th, rows) = read_csv(&sim.join("truth.csv"));
         [1, 2].map(|i| rows[0][column(&th, &format!("tan_gamma_e_3mm_true_{i}"))].unwrap())
     };
-    let flagged = |text: &str| -> f64 {
-        let after = text.split("flagged divergence on ").nth(1).unwrap();
-        after.split(' ').next().unwrap().parse::<f64>().unwrap() / 40_000.0
-    };
+    let flagged = |text: &str| flagged_fraction(text, 40_000);
     for i in 0..2 {
         let (est, _) = reference[i];
         assert!(
@@ -1083,6 +1052,53 @@ fn estimate_follows_the_recordings_speed() {
             );
         }
     }
+}
+
+/// `estimate` of `measurements` with the track geometry `geometry` and an
+/// optional config, into `dir`: each wheelset's (tanγe(3 mm), σ) from the
+/// summary (NaN where null), the summary, and the tool's messages.
+fn estimate_recorded(
+    dir: &Path,
+    measurements: &Path,
+    geometry: &Path,
+    config: Option<&Path>,
+) -> (Vec<(f64, f64)>, Value, String) {
+    let out = dir.join("estimates.csv");
+    let summary = dir.join("summary.json");
+    let mut args = vec![
+        "estimate",
+        "--measurements",
+        s(measurements),
+        "--track-geometry",
+        s(geometry),
+        "--out",
+        s(&out),
+        "--summary",
+        s(&summary),
+    ];
+    if let Some(c) = config {
+        args.extend(["--config", s(c)]);
+    }
+    let o = conicity(&args);
+    ok(&o);
+    let json: Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let w = (0..2)
+        .map(|i| {
+            let w = &json["wheelsets"][i];
+            (
+                w["tan_gamma_e_3mm"].as_f64().unwrap_or(f64::NAN),
+                w["tan_gamma_e_3mm_std"].as_f64().unwrap_or(f64::NAN),
+            )
+        })
+        .collect();
+    (w, json, format!("{}{}", stdout(&o), stderr(&o)))
+}
+
+/// The fraction of `steps` that `estimate`'s final line says the windowed
+/// NIS test flagged.
+fn flagged_fraction(text: &str, steps: u32) -> f64 {
+    let after = text.split("flagged divergence on ").nth(1).unwrap();
+    after.split(' ').next().unwrap().parse::<f64>().unwrap() / f64::from(steps)
 }
 
 /// Issue 21: a track record located 1.5 m ahead of the recording's
@@ -1115,48 +1131,13 @@ fn estimate_searches_the_track_records_offset() {
     };
     // (tanγe(3 mm), σ) per wheelset, the summary's offset, the flagged
     // fraction and the tool's messages.
+    let (measurements, geometry) = (
+        sim.join("measurements.csv"),
+        sim.join("track_geometry_recorded.csv"),
+    );
     let run = |config: Option<&Path>| -> (Vec<(f64, f64)>, Option<f64>, f64, String) {
-        let out = dir.path().join("estimates.csv");
-        let summary = dir.path().join("summary.json");
-        let (measurements, geometry) = (
-            sim.join("measurements.csv"),
-            sim.join("track_geometry_recorded.csv"),
-        );
-        let mut args = vec![
-            "estimate",
-            "--measurements",
-            s(&measurements),
-            "--track-geometry",
-            s(&geometry),
-            "--out",
-            s(&out),
-            "--summary",
-            s(&summary),
-        ];
-        if let Some(c) = config {
-            args.extend(["--config", s(c)]);
-        }
-        let o = conicity(&args);
-        ok(&o);
-        let json: Value =
-            serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
-        let w = (0..2)
-            .map(|i| {
-                let w = &json["wheelsets"][i];
-                (
-                    w["tan_gamma_e_3mm"].as_f64().unwrap_or(f64::NAN),
-                    w["tan_gamma_e_3mm_std"].as_f64().unwrap_or(f64::NAN),
-                )
-            })
-            .collect();
-        let text = format!("{}{}", stdout(&o), stderr(&o));
-        let flagged = text
-            .split("flagged divergence on ")
-            .nth(1)
-            .and_then(|t| t.split(' ').next())
-            .and_then(|n| n.parse::<f64>().ok())
-            .unwrap()
-            / 40_000.0;
+        let (w, json, text) = estimate_recorded(dir.path(), &measurements, &geometry, config);
+        let flagged = flagged_fraction(&text, 40_000);
         (w, json["record_offset_m"].as_f64(), flagged, text)
     };
     let band = |i: usize| (0.08 * truth[i]).max(0.015);
