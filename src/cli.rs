@@ -32,6 +32,20 @@ pub enum Command {
     Estimate(EstimateArgs),
     /// Critical (hunting) speed against conicity for the vehicle.
     Stability(StabilityArgs),
+    /// Convert a numeric table (recording, track geometry, estimates)
+    /// between CSV and Parquet, by the file extensions.
+    Convert(ConvertArgs),
+}
+
+/// `conicity convert`.
+#[derive(Debug, Args)]
+pub struct ConvertArgs {
+    /// The table to read (`.csv`, or `.parquet` / `.pq`).
+    #[arg(value_name = "IN")]
+    pub input: PathBuf,
+    /// The table to write (`.csv`, or `.parquet` / `.pq`).
+    #[arg(value_name = "OUT")]
+    pub output: PathBuf,
 }
 
 /// `conicity paper`.
@@ -109,20 +123,22 @@ pub struct SimulateArgs {
 /// `conicity estimate`.
 #[derive(Debug, Args)]
 pub struct EstimateArgs {
-    /// The measurement CSV (time_s, accel_wheelset1_mps2,
-    /// accel_wheelset2_mps2, gyro_bogie_radps, accel_bogie_mps2, optional
-    /// distance_m).
-    #[arg(long, value_name = "FILE.csv")]
+    /// The measurement table, CSV or Parquet by the extension (time_s,
+    /// accel_wheelset1_mps2, accel_wheelset2_mps2, gyro_bogie_radps,
+    /// accel_bogie_mps2, optional distance_m, speed_mps).
+    #[arg(long, value_name = "FILE.csv|FILE.parquet")]
     pub measurements: PathBuf,
-    /// The track geometry (distance_m, alignment_m) from a recording car.
-    #[arg(long = "track-geometry", value_name = "FILE.csv")]
+    /// The track geometry (distance_m, alignment_m) from a recording car,
+    /// CSV or Parquet.
+    #[arg(long = "track-geometry", value_name = "FILE.csv|FILE.parquet")]
     pub track_geometry: Option<PathBuf>,
     /// Vehicle, speed, sample rate, profiles and estimator (TOML; see
     /// docs/user-guide.md).
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<PathBuf>,
-    /// The estimates CSV to write.
-    #[arg(long, value_name = "FILE.csv")]
+    /// The estimates to write: a CSV, or Parquet for a `.parquet` / `.pq`
+    /// name.
+    #[arg(long, value_name = "FILE.csv|FILE.parquet")]
     pub out: PathBuf,
     /// Also write the final estimate's summary (JSON): per wheelset
     /// tanγe(3 mm), Np, the visited amplitudes, the conicity function over

@@ -24,9 +24,11 @@ use models_rail::track::RecordedGeometryRow;
 use crate::cli::EstimateArgs;
 use crate::config::{EstimateConfig, RecordOffset};
 use crate::error::{Result, ToolError};
+pub use crate::io::Source;
 use crate::io::{
-    AtomicFile, DISTANCE_COLUMN, EstimatesWriter, MeasurementReader, MeasurementRow,
-    TrackGeometryTable, read_track_geometry, summarise, write_atomic,
+    ColumnTable, DISTANCE_COLUMN, EstimateSummaryJson, EstimatesSink, EstimatesWriter,
+    MeasurementReader, MeasurementRow, TrackGeometryTable, read_track_geometry_source, summarise,
+    write_atomic,
 };
 
 /// Largest deviation of an interval from a whole number of sample periods,
@@ -132,7 +134,8 @@ pub fn estimate(
 }
 
 /// The estimate of `run`, with the summary JSON written to `summary_json`
-/// when given ([`crate::io::summarise`]).
+/// when given ([`crate::io::summarise`]). Each file is a CSV, or Parquet by
+/// its extension ([`crate::io::TableFormat::of`]).
 ///
 /// # Errors
 /// As [`run`].
@@ -143,11 +146,115 @@ pub fn estimate_with_summary(
     out: &Path,
     summary_json: Option<&Path>,
 ) -> Result<EstimateSummary> {
-    let mut config = match config_path {
+    let config = match config_path {
         Some(p) => EstimateConfig::from_file(p)?,
         None => EstimateConfig::defaults()?,
     };
-    let table = track_geometry.map(read_track_geometry).transpose()?;
+    let run = estimate_into(
+        Source::File(measurements),
+        track_geometry.map(Source::File),
+        config,
+        EstimatesSink::file(out),
+        summary_json.is_some(),
+    )?;
+    if let (Some(path), Some(json)) = (summary_json, &run.summary_json) {
+        let text = serde_json::to_string_pretty(json).map_err(|e| ToolError::Failed {
+            context: format!("{}: summary", path.display()),
+            source: models_rail::RailError::invalid("summary", e.to_string()),
+        })?;
+        write_atomic(path, text.as_bytes())?;
+    }
+    Ok(run.summary)
+}
+
+/// What [`estimate_table`] returns.
+#[derive(Debug, Clone)]
+pub struct TableEstimate {
+    /// The estimates: the columns of the estimates CSV
+    /// ([`crate::io::estimates_columns`]), same names, order and values
+    /// (flags 0 and 1, NaN where the CSV has an empty field).
+    pub estimates: ColumnTable,
+    /// What the run did.
+    pub summary: EstimateSummary,
+    /// The final estimate's summary (`--summary`), `None` when it cannot
+    /// be evaluated.
+    pub summary_json: Option<EstimateSummaryJson>,
+}
+
+/// The estimate of `run` on tables in memory or files, into memory: what a
+/// program (the Python package, a fleet worker) calls. `config` `None` is
+/// the default configuration. The estimates equal those `run` writes for
+/// the same data bit for bit.
+///
+/// # Errors
+/// As [`run`]; errors of a [`Source::Table`] name the table where a file
+/// name would be, at the CSV line its row would be on (row index + 2).
+///
+/// ```
+/// use conicity::commands::estimate::{Source, estimate_table};
+/// use conicity::io::ColumnTable;
+/// // Half a second at 1 kHz of a vehicle running straight on perfect
+/// // track: no signal, so the conicity stays at its prior.
+/// let n = 500;
+/// let mut m = ColumnTable::new();
+/// m.push("time_s", (0..n).map(|i| i as f64 * 1e-3).collect())?;
+/// for c in ["accel_wheelset1_mps2", "accel_wheelset2_mps2", "gyro_bogie_radps", "accel_bogie_mps2"] {
+///     m.push(c, vec![0.0; n])?;
+/// }
+/// let run = estimate_table(Source::Table { table: &m, name: "<measurements>" }, None, None)?;
+/// assert_eq!(run.estimates.rows(), n);
+/// assert_eq!(run.estimates.names(), conicity::io::estimates_columns(false));
+/// assert_eq!(run.summary.rows, n as u64);
+///
+/// m.push("speed_mps", vec![-1.0; n])?;
+/// let e = estimate_table(Source::Table { table: &m, name: "<measurements>" }, None, None)
+///     .unwrap_err();
+/// assert!(e.to_string().starts_with("<measurements>:2: field `speed_mps`: speed -1 m/s"), "{e}");
+/// # Ok::<(), conicity::error::ToolError>(())
+/// ```
+pub fn estimate_table(
+    measurements: Source<'_>,
+    track_geometry: Option<Source<'_>>,
+    config: Option<&EstimateConfig>,
+) -> Result<TableEstimate> {
+    let config = match config {
+        Some(c) => c.clone(),
+        None => EstimateConfig::defaults()?,
+    };
+    let run = estimate_into(
+        measurements,
+        track_geometry,
+        config,
+        EstimatesSink::Table,
+        false,
+    )?;
+    Ok(TableEstimate {
+        estimates: run.estimates.unwrap_or_default(),
+        summary: run.summary,
+        summary_json: run.summary_json,
+    })
+}
+
+/// One run's results, whatever the sink.
+struct Run {
+    summary: EstimateSummary,
+    estimates: Option<ColumnTable>,
+    summary_json: Option<EstimateSummaryJson>,
+}
+
+/// The estimate loop of every entry point: `measurements` streamed into
+/// `sink`. With `require_json` a summary that cannot be evaluated is an
+/// error; otherwise it only loses the notes.
+fn estimate_into(
+    source: Source<'_>,
+    track_geometry: Option<Source<'_>>,
+    mut config: EstimateConfig,
+    sink: EstimatesSink,
+    require_json: bool,
+) -> Result<Run> {
+    let measurements = source.name();
+    let measurements = measurements.as_path();
+    let table = track_geometry.map(read_track_geometry_source).transpose()?;
     if !config.track_geometry_explicit {
         config.estimator.track_geometry = if table.is_some() {
             TrackGeometry::Recorded
@@ -169,7 +276,7 @@ pub fn estimate_with_summary(
     // The measurements' header is checked before the record is built, so
     // that a recording without distances is reported as such.
     let uses_record = geometry != TrackGeometry::Unknown && table.is_some();
-    let mut reader = MeasurementReader::open(measurements, uses_record)?;
+    let mut reader = MeasurementReader::open_source(source, uses_record)?;
     if uses_record && !reader.has_distance() && !reader.has_speed() && !config.speed_explicit {
         return Err(ToolError::input(
             measurements,
@@ -204,7 +311,7 @@ pub fn estimate_with_summary(
         (g, Some(t)) => {
             record_offset_m = match config.record_offset {
                 RecordOffset::Fixed(d) => d,
-                RecordOffset::Search => search_offset(measurements, t, &config)?,
+                RecordOffset::Search => search_offset(source, t, &config)?,
             };
             // The record's s + d is the recording's s.
             let distance_m: Vec<f64> = t.distance_m.iter().map(|s| s - record_offset_m).collect();
@@ -274,7 +381,7 @@ pub fn estimate_with_summary(
     })?;
     let record_errors = geometry == TrackGeometry::Recorded && record.is_some();
     let mut writer = EstimatesWriter::create(
-        AtomicFile::create(out)?,
+        sink,
         record_errors,
         config.vehicle.b0_m * config.vehicle.r0_m,
     )?;
@@ -285,7 +392,8 @@ pub fn estimate_with_summary(
             let (lo, hi) = rec.range_m();
             let (lead, trail) = (d + l_w, d - l_w);
             if !(trail >= lo && lead <= hi) {
-                let name = track_geometry.map_or_else(String::new, |p| p.display().to_string());
+                let name =
+                    track_geometry.map_or_else(String::new, |p| p.name().display().to_string());
                 return Err(ToolError::input(
                     measurements,
                     row.line as usize,
@@ -364,27 +472,19 @@ pub fn estimate_with_summary(
         next = reader.next_row()?;
     }
     summary.conicity = estimator.conicity();
-    writer.finish()?;
-    // The notes come from the summary; without `--summary` a failure to
-    // evaluate it only loses the notes, it does not fail the estimate.
-    let mut json = match summary_json {
-        Some(_) => Some(summarise(&estimator)?),
-        None => summarise(&estimator).ok(),
+    let estimates = writer.finish()?;
+    // The notes come from the summary; unless it is asked for, a failure
+    // to evaluate it only loses the notes, it does not fail the estimate.
+    let mut json = if require_json {
+        Some(summarise(&estimator)?)
+    } else {
+        summarise(&estimator).ok()
     };
     if let Some(json) = &mut json {
         json.record_offset_m = record.is_some().then_some(record_offset_m);
-    }
-    if let Some(json) = &json {
         for (note, w) in summary.notes.iter_mut().zip(&json.wheelsets) {
             note.clone_from(&w.note);
         }
-    }
-    if let (Some(path), Some(json)) = (summary_json, &json) {
-        let text = serde_json::to_string_pretty(json).map_err(|e| ToolError::Failed {
-            context: format!("{}: summary", path.display()),
-            source: models_rail::RailError::invalid("summary", e.to_string()),
-        })?;
-        write_atomic(path, text.as_bytes())?;
     }
 
     let (lo, hi) = speed.range_mps;
@@ -399,7 +499,11 @@ pub fn estimate_with_summary(
             config.name()
         );
     }
-    Ok(summary)
+    Ok(Run {
+        summary,
+        estimates,
+        summary_json: json,
+    })
 }
 
 /// Each row's speed and distance: the `speed_mps` column where the file
@@ -462,11 +566,13 @@ impl RowSpeed {
 /// the data cannot place the record, the warning says why and the offset
 /// is 0.
 fn search_offset(
-    measurements: &Path,
+    source: Source<'_>,
     table: &TrackGeometryTable,
     config: &EstimateConfig,
 ) -> Result<f64> {
-    let mut reader = MeasurementReader::open(measurements, true)?;
+    let measurements = source.name();
+    let measurements = measurements.as_path();
+    let mut reader = MeasurementReader::open_source(source, true)?;
     let mut speed = RowSpeed::new(&reader, config.speed_mps(), config.start_distance_m);
     let mut rows = Vec::new();
     while let Some(row) = reader.next_row()? {

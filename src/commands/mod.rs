@@ -1,6 +1,7 @@
 //! The subcommands of `conicity`, and the process-level glue: argument
 //! parsing, the one-line error report and the exit status.
 
+pub mod convert;
 pub mod estimate;
 pub mod geometry;
 pub mod paper;
@@ -25,6 +26,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Simulate(a) => simulate::run(&a),
         Command::Estimate(a) => estimate::run(&a),
         Command::Stability(a) => stability::run(&a),
+        Command::Convert(a) => convert::run(&a),
     }
 }
 

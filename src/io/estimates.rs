@@ -1,4 +1,5 @@
-//! The estimates CSV (DESIGN.md §8), written one row per input sample.
+//! The estimates table (DESIGN.md §8), written one row per input sample:
+//! a CSV, a Parquet file (same columns, all `Float64`) or columns in memory.
 //!
 //! Columns: `time_s`; every estimated state by its DESIGN.md §3 name
 //! ([`State::csv_name`]) followed by `<name>_std`; `conicity_1`,
@@ -17,12 +18,16 @@
 //! `alignment_error_w1_m`, `alignment_error_w2_m` with their `_std`.
 
 use std::io::Write;
+use std::path::{Path, PathBuf};
 
 use models_rail::estimator::{ConicityEstimator, StepEstimate, alignment_error_index};
 use models_rail::vehicle::{N_STATES, State};
 
 use super::atomic::AtomicFile;
+use super::columns::ColumnTable;
 use super::fields::fmt_f64;
+use super::parquet_out::ParquetSink;
+use super::rows::{BATCH_ROWS, TableFormat};
 use crate::error::{Result, ToolError};
 
 /// Names of the record-error states (recorded track geometry).
@@ -71,49 +76,99 @@ pub fn estimates_columns(record_errors: bool) -> Vec<String> {
     c
 }
 
-/// Streams estimates into a CSV under a temporary name.
+/// Where the estimates go.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EstimatesSink {
+    /// A CSV, under its temporary name until finished.
+    Csv(PathBuf),
+    /// A Parquet file (record batches of [`BATCH_ROWS`] rows, row groups of
+    /// [`ROW_GROUP_ROWS`]), under its temporary name until finished.
+    Parquet(PathBuf),
+    /// Columns in memory ([`EstimatesWriter::finish`] returns them).
+    Table,
+}
+
+impl EstimatesSink {
+    /// The sink for the file `path`: Parquet or CSV by its extension
+    /// ([`super::TableFormat::of`]).
+    ///
+    /// ```
+    /// use conicity::io::EstimatesSink;
+    /// let p = std::path::Path::new("out.parquet");
+    /// assert_eq!(EstimatesSink::file(p), EstimatesSink::Parquet(p.into()));
+    /// ```
+    pub fn file(path: &Path) -> EstimatesSink {
+        match TableFormat::of(path) {
+            TableFormat::Csv => EstimatesSink::Csv(path.to_owned()),
+            TableFormat::Parquet => EstimatesSink::Parquet(path.to_owned()),
+        }
+    }
+}
+
+/// Rows per Parquet row group: bounds what the writer holds in memory
+/// (about 0.5 MB a column before compression).
+pub const ROW_GROUP_ROWS: usize = 8 * BATCH_ROWS;
+
+/// The sink, opened.
+enum Out {
+    Csv { out: AtomicFile, line: String },
+    Parquet(Box<ParquetSink>),
+    Table(ColumnTable),
+}
+
+impl std::fmt::Debug for Out {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Out::Csv { .. } => "Csv",
+            Out::Parquet(_) => "Parquet",
+            Out::Table(_) => "Table",
+        })
+    }
+}
+
+/// Streams estimates, one row per input sample, into a CSV, a Parquet file
+/// or columns in memory ([`EstimatesSink`]); every sink gets the same
+/// values (flags as 0 and 1, NaN as an empty field or a null).
 #[derive(Debug)]
 pub struct EstimatesWriter {
-    out: AtomicFile,
-    line: String,
+    out: Out,
+    values: Vec<f64>,
     record_errors: bool,
     b0_r0_m2: f64,
     rows: u64,
 }
 
 impl EstimatesWriter {
-    /// Starts the file (header row); `record_errors` as in
+    /// Starts the output (the CSV's header row); `record_errors` as in
     /// [`estimates_columns`]; `b0_r0_m2` the vehicle's b0·r0 for the steering
     /// reference of the initial row.
     ///
     /// # Errors
-    /// [`ToolError::Io`] naming the file.
-    pub fn create(out: AtomicFile, record_errors: bool, b0_r0_m2: f64) -> Result<Self> {
-        let mut w = EstimatesWriter {
+    /// [`ToolError::Io`] naming the file if it cannot be created.
+    pub fn create(sink: EstimatesSink, record_errors: bool, b0_r0_m2: f64) -> Result<Self> {
+        let columns = estimates_columns(record_errors);
+        let out = match sink {
+            EstimatesSink::Csv(path) => {
+                let mut out = AtomicFile::create(&path)?;
+                let mut line = columns.join(",");
+                line.push('\n');
+                write_csv(&mut out, &line)?;
+                line.clear();
+                Out::Csv { out, line }
+            }
+            EstimatesSink::Parquet(path) => Out::Parquet(Box::new(ParquetSink::new(
+                AtomicFile::create(&path)?,
+                &columns,
+            )?)),
+            EstimatesSink::Table => Out::Table(ColumnTable::with_columns(&columns, 1 << 12)),
+        };
+        Ok(EstimatesWriter {
             out,
-            line: String::with_capacity(1024),
+            values: Vec::with_capacity(columns.len()),
             record_errors,
             b0_r0_m2,
             rows: 0,
-        };
-        w.line = estimates_columns(record_errors).join(",");
-        w.line.push('\n');
-        w.flush_line()?;
-        Ok(w)
-    }
-
-    fn flush_line(&mut self) -> Result<()> {
-        let path = self.out.path().to_owned();
-        self.out
-            .write_all(self.line.as_bytes())
-            .map_err(|e| ToolError::io(path, e))?;
-        self.line.clear();
-        Ok(())
-    }
-
-    fn push(&mut self, v: f64) {
-        self.line.push(',');
-        fmt_f64(&mut self.line, v);
+        })
     }
 
     /// Writes the estimator's current estimate at `time_s`; `step` is the
@@ -129,12 +184,39 @@ impl EstimatesWriter {
         estimator: &ConicityEstimator,
         step: Option<&StepEstimate>,
     ) -> Result<()> {
-        self.line.clear();
-        fmt_f64(&mut self.line, time_s);
+        self.fill(time_s, estimator, step);
+        self.rows += 1;
+        match &mut self.out {
+            Out::Csv { out, line } => {
+                line.clear();
+                for (i, &v) in self.values.iter().enumerate() {
+                    if i > 0 {
+                        line.push(',');
+                    }
+                    fmt_f64(line, v);
+                }
+                line.push('\n');
+                write_csv(out, line)
+            }
+            Out::Parquet(p) => p.push(&self.values),
+            Out::Table(t) => {
+                for (i, &v) in self.values.iter().enumerate() {
+                    t.push_value(i, v);
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// The row's values, in the order of [`estimates_columns`].
+    fn fill(&mut self, time_s: f64, estimator: &ConicityEstimator, step: Option<&StepEstimate>) {
+        let v = &mut self.values;
+        v.clear();
+        v.push(time_s);
         let x = estimator.state();
         for (i, &value) in x.iter().enumerate().take(N_STATES) {
-            self.push(value);
-            self.push(estimator.state_std(i));
+            v.push(value);
+            v.push(estimator.state_std(i));
         }
         let (conicity, conicity_std, steering, flags) = match step {
             Some(e) => (
@@ -162,36 +244,31 @@ impl EstimatesWriter {
             }
         };
         for i in 0..2 {
-            self.push(conicity[i]);
-            self.push(conicity_std[i]);
+            v.push(conicity[i]);
+            v.push(conicity_std[i]);
         }
         let (t, t_std) = match step {
             Some(e) => (e.tan_gamma_e_3mm, e.tan_gamma_e_3mm_std),
             None => (conicity, conicity_std),
         };
         for i in 0..2 {
-            self.push(t[i]);
-            self.push(t_std[i]);
+            v.push(t[i]);
+            v.push(t_std[i]);
         }
-        self.push(steering[0]);
-        self.push(steering[1]);
-        for flag in flags {
-            self.line.push_str(if flag { ",1" } else { ",0" });
-        }
+        v.push(steering[0]);
+        v.push(steering[1]);
+        v.extend(flags.map(|f| if f { 1.0 } else { 0.0 }));
         if self.record_errors {
             for i in 0..2 {
                 let k = alignment_error_index(i);
-                self.push(x.get(k).copied().unwrap_or(f64::NAN));
-                self.push(if k < estimator.state_dim() {
+                v.push(x.get(k).copied().unwrap_or(f64::NAN));
+                v.push(if k < estimator.state_dim() {
                     estimator.state_std(k)
                 } else {
                     f64::NAN
                 });
             }
         }
-        self.line.push('\n');
-        self.rows += 1;
-        self.flush_line()
     }
 
     /// Data rows written so far.
@@ -199,11 +276,21 @@ impl EstimatesWriter {
         self.rows
     }
 
-    /// Completes the file: flushes and renames it to its final name.
+    /// Completes the output: a file is flushed and renamed to its final
+    /// name (`Ok(None)`); the in-memory sink returns its columns.
     ///
     /// # Errors
     /// [`ToolError::Io`] naming the file.
-    pub fn finish(self) -> Result<std::path::PathBuf> {
-        self.out.commit()
+    pub fn finish(self) -> Result<Option<ColumnTable>> {
+        match self.out {
+            Out::Csv { out, .. } => out.commit().map(|_| None),
+            Out::Parquet(p) => p.finish().map(|_| None),
+            Out::Table(t) => Ok(Some(t)),
+        }
     }
+}
+
+fn write_csv(out: &mut AtomicFile, text: &str) -> Result<()> {
+    out.write_all(text.as_bytes())
+        .map_err(|e| ToolError::io(out.path().to_owned(), e))
 }

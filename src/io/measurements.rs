@@ -1,5 +1,6 @@
-//! The measurement CSV (DESIGN.md §8), read one row at a time so memory does
-//! not grow with the recording.
+//! The measurement table (DESIGN.md §8): a CSV, a Parquet file or columns
+//! in memory, read one row at a time so memory does not grow with the
+//! recording.
 //!
 //! Header row, comma-separated, SI units; required columns
 //! [`REQUIRED_MEASUREMENT_COLUMNS`], optional `distance_m` (bogie centre,
@@ -11,7 +12,8 @@ use std::fs::File;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
-use super::fields::{FieldValue, parse_number};
+use super::fields::FieldValue;
+use super::rows::{Rows, Source};
 use crate::error::{Result, ToolError};
 
 /// The required columns, in the estimator's measurement order after
@@ -47,7 +49,22 @@ pub struct MeasurementRow {
     pub speed_mps: Option<f64>,
 }
 
-/// A streaming reader of a measurement CSV.
+/// The columns a measurement reader asks its source for (its slots):
+/// the required ones, then distance and speed.
+const SLOTS: [&str; 7] = [
+    REQUIRED_MEASUREMENT_COLUMNS[0],
+    REQUIRED_MEASUREMENT_COLUMNS[1],
+    REQUIRED_MEASUREMENT_COLUMNS[2],
+    REQUIRED_MEASUREMENT_COLUMNS[3],
+    REQUIRED_MEASUREMENT_COLUMNS[4],
+    DISTANCE_COLUMN,
+    SPEED_COLUMN,
+];
+const DISTANCE_SLOT: usize = 5;
+const SPEED_SLOT: usize = 6;
+
+/// A streaming reader of a measurement table: a CSV, a Parquet file
+/// (read in record batches) or columns in memory ([`Source`]).
 ///
 /// ```
 /// use conicity::io::MeasurementReader;
@@ -63,27 +80,33 @@ pub struct MeasurementRow {
 /// # Ok::<(), conicity::error::ToolError>(())
 /// ```
 pub struct MeasurementReader<R: Read> {
-    path: PathBuf,
-    reader: csv::Reader<R>,
-    record: csv::StringRecord,
-    columns: [usize; 5],
-    distance: Option<usize>,
-    speed: Option<usize>,
+    rows: Rows<R>,
     require_distance: bool,
     previous_time_s: Option<f64>,
 }
 
 impl MeasurementReader<File> {
-    /// Opens `path`. The `distance_m` column is read when the file has it
+    /// Opens `path` (CSV, or Parquet by its extension: [`TableFormat::of`]).
+    /// The `distance_m` column is read when the file has it
     /// ([`MeasurementReader::has_distance`]); with `want_distance` an empty
     /// distance field is an error (a track geometry needs every distance).
     ///
     /// # Errors
     /// [`ToolError::Io`] if the file cannot be opened; [`ToolError::Input`]
     /// for an empty file or a missing column.
+    ///
+    /// [`TableFormat::of`]: super::TableFormat::of
     pub fn open(path: &Path, want_distance: bool) -> Result<Self> {
-        let file = File::open(path).map_err(|e| ToolError::io(path, e))?;
-        Self::from_reader(file, path, want_distance)
+        Self::open_source(Source::File(path), want_distance)
+    }
+
+    /// Opens `source`: a file as [`MeasurementReader::open`], or columns in
+    /// memory (a NaN sensor value is a missing sample).
+    ///
+    /// # Errors
+    /// As [`MeasurementReader::open`].
+    pub fn open_source(source: Source<'_>, want_distance: bool) -> Result<Self> {
+        Self::checked(Rows::open(source, &SLOTS)?, want_distance)
     }
 }
 
@@ -95,40 +118,31 @@ impl<R: Read> MeasurementReader<R> {
     /// As [`MeasurementReader::open`].
     pub fn from_reader(inner: R, path: impl Into<PathBuf>, want_distance: bool) -> Result<Self> {
         let path = path.into();
-        let mut reader = csv::ReaderBuilder::new()
-            .trim(csv::Trim::All)
-            .from_reader(inner);
-        let headers = reader.headers().map_err(|e| csv_error(&path, e))?.clone();
-        if headers.iter().all(str::is_empty) {
+        Self::checked(Rows::csv(inner, &path, &SLOTS)?, want_distance)
+    }
+
+    fn checked(rows: Rows<R>, want_distance: bool) -> Result<Self> {
+        if rows.is_empty() {
             return Err(ToolError::input(
-                &path,
+                rows.path(),
                 0,
                 None,
                 "the file is empty; expected a header row with the columns time_s, \
                  accel_wheelset1_mps2, accel_wheelset2_mps2, gyro_bogie_radps, accel_bogie_mps2",
             ));
         }
-        let find = |name: &str| headers.iter().position(|h| h == name);
-        let mut columns = [0; 5];
-        for (slot, name) in columns.iter_mut().zip(REQUIRED_MEASUREMENT_COLUMNS) {
-            *slot = find(name).ok_or_else(|| {
-                ToolError::input(
-                    &path,
+        for (slot, name) in REQUIRED_MEASUREMENT_COLUMNS.iter().enumerate() {
+            if !rows.has(slot) {
+                return Err(ToolError::input(
+                    rows.path(),
                     1,
                     Some(name),
                     format!("the header has no column `{name}` (required)"),
-                )
-            })?;
+                ));
+            }
         }
-        let distance = find(DISTANCE_COLUMN);
-        let speed = find(SPEED_COLUMN);
         Ok(MeasurementReader {
-            path,
-            reader,
-            record: csv::StringRecord::new(),
-            columns,
-            distance,
-            speed,
+            rows,
             require_distance: want_distance,
             previous_time_s: None,
         })
@@ -136,17 +150,17 @@ impl<R: Read> MeasurementReader<R> {
 
     /// Whether rows carry the distance.
     pub fn has_distance(&self) -> bool {
-        self.distance.is_some()
+        self.rows.has(DISTANCE_SLOT)
     }
 
     /// Whether rows carry the speed.
     pub fn has_speed(&self) -> bool {
-        self.speed.is_some()
+        self.rows.has(SPEED_SLOT)
     }
 
     /// The file name used in errors.
     pub fn path(&self) -> &Path {
-        &self.path
+        self.rows.path()
     }
 
     /// The next data row, `None` at the end of the file.
@@ -156,34 +170,32 @@ impl<R: Read> MeasurementReader<R> {
     /// length, a field that is not a number, a NaN or infinite value, an
     /// empty time or distance, a time that does not increase.
     pub fn next_row(&mut self) -> Result<Option<MeasurementRow>> {
-        let more = self
-            .reader
-            .read_record(&mut self.record)
-            .map_err(|e| csv_error(&self.path, e))?;
-        if !more {
+        if !self.rows.next()? {
             return Ok(None);
         }
-        let line = self.record.position().map_or(0, csv::Position::line);
-        let field = |column: usize, name: &str| -> Result<FieldValue> {
-            parse_number(self.record.get(column).unwrap_or(""))
-                .map_err(|m| ToolError::input(&self.path, line as usize, Some(name), m))
+        let rows = &self.rows;
+        let line = rows.line();
+        let path = rows.path();
+        let field = |slot: usize| -> Result<FieldValue> {
+            rows.field(slot)
+                .map_err(|m| ToolError::input(path, line as usize, Some(SLOTS[slot]), m))
         };
-        let required = |column: usize, name: &str| -> Result<f64> {
-            field(column, name)?.number().ok_or_else(|| {
+        let required = |slot: usize| -> Result<f64> {
+            field(slot)?.number().ok_or_else(|| {
                 ToolError::input(
-                    &self.path,
+                    path,
                     line as usize,
-                    Some(name),
+                    Some(SLOTS[slot]),
                     "empty; a number is required",
                 )
             })
         };
-        let time_s = required(self.columns[0], REQUIRED_MEASUREMENT_COLUMNS[0])?;
+        let time_s = required(0)?;
         if let Some(previous) = self.previous_time_s
             && time_s <= previous
         {
             return Err(ToolError::input(
-                &self.path,
+                path,
                 line as usize,
                 Some("time_s"),
                 format!("time {time_s} s does not increase (previous row: {previous} s)"),
@@ -191,25 +203,19 @@ impl<R: Read> MeasurementReader<R> {
         }
         let mut sensors = [f64::NAN; 4];
         for (k, s) in sensors.iter_mut().enumerate() {
-            let name = REQUIRED_MEASUREMENT_COLUMNS[k + 1];
-            *s = field(self.columns[k + 1], name)?
-                .number()
-                .unwrap_or(f64::NAN);
+            *s = field(k + 1)?.number().unwrap_or(f64::NAN);
         }
-        let distance_m = match self.distance {
-            Some(c) if self.require_distance => Some(required(c, DISTANCE_COLUMN)?),
-            Some(c) => field(c, DISTANCE_COLUMN)?.number(),
-            None => None,
+        let distance_m = match self.has_distance() {
+            true if self.require_distance => Some(required(DISTANCE_SLOT)?),
+            true => field(DISTANCE_SLOT)?.number(),
+            false => None,
         };
-        let speed_mps = match self.speed {
-            Some(c) => field(c, SPEED_COLUMN)?.number(),
-            None => None,
-        };
+        let speed_mps = field(SPEED_SLOT)?.number();
         if let Some(v) = speed_mps
             && v <= 0.0
         {
             return Err(ToolError::input(
-                &self.path,
+                path,
                 line as usize,
                 Some(SPEED_COLUMN),
                 format!("speed {v} m/s: must be positive (the model's creep terms go as 1/v)"),

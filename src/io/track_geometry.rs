@@ -1,4 +1,4 @@
-//! The track-geometry CSV (DESIGN.md §8): what a recording car delivers and
+//! The track-geometry table (DESIGN.md §8; CSV, Parquet or in memory): what a recording car delivers and
 //! `simulate` writes as `track_geometry_recorded.csv`. Columns
 //! `distance_m, alignment_m` (m), optionally `curvature_per_m, cant_rad`
 //! (not used by the estimator, which estimates both); other columns are
@@ -6,8 +6,7 @@
 
 use std::path::Path;
 
-use super::fields::parse_number;
-use super::measurements::csv_error;
+use super::rows::{Rows, Source};
 use crate::error::{Result, ToolError};
 
 /// The columns the estimator needs from a track-geometry CSV.
@@ -19,15 +18,23 @@ pub struct TrackGeometryTable {
     pub alignment_m: Vec<f64>,
 }
 
-/// Reads a track-geometry CSV.
+/// Reads a track-geometry file: CSV, or Parquet by its extension
+/// ([`super::TableFormat::of`]).
 ///
 /// # Errors
 /// [`ToolError::Io`] if it cannot be read; [`ToolError::Input`] naming the
 /// line and column for an empty file, a missing column, a field that is not
 /// a finite number, a distance that does not increase, fewer than two rows.
 pub fn read_track_geometry(path: &Path) -> Result<TrackGeometryTable> {
-    let file = std::fs::File::open(path).map_err(|e| ToolError::io(path, e))?;
-    parse_track_geometry(std::io::BufReader::new(file), path)
+    read_track_geometry_source(Source::File(path))
+}
+
+/// Reads a track geometry from a file or from columns in memory.
+///
+/// # Errors
+/// As [`read_track_geometry`].
+pub fn read_track_geometry_source(source: Source<'_>) -> Result<TrackGeometryTable> {
+    collect(Rows::open(source, &COLUMNS)?)
 }
 
 /// Reads a track-geometry CSV from `inner`; errors name `path`.
@@ -42,53 +49,53 @@ pub fn read_track_geometry(path: &Path) -> Result<TrackGeometryTable> {
 /// # Ok::<(), conicity::error::ToolError>(())
 /// ```
 pub fn parse_track_geometry(inner: impl std::io::Read, path: &Path) -> Result<TrackGeometryTable> {
-    let mut reader = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_reader(inner);
-    let headers = reader.headers().map_err(|e| csv_error(path, e))?.clone();
-    if headers.iter().all(str::is_empty) {
+    collect(Rows::csv(inner, path, &COLUMNS)?)
+}
+
+/// The columns read.
+const COLUMNS: [&str; 2] = ["distance_m", "alignment_m"];
+
+fn collect<R: std::io::Read>(mut rows: Rows<R>) -> Result<TrackGeometryTable> {
+    let path = rows.path().to_owned();
+    if rows.is_empty() {
         return Err(ToolError::input(
-            path,
+            &path,
             0,
             None,
             "the file is empty; expected a header row with the columns distance_m, alignment_m",
         ));
     }
-    let column = |name: &str| {
-        headers.iter().position(|h| h == name).ok_or_else(|| {
-            ToolError::input(
-                path,
+    for (slot, name) in COLUMNS.iter().enumerate() {
+        if !rows.has(slot) {
+            return Err(ToolError::input(
+                &path,
                 1,
                 Some(name),
                 format!("the header has no column `{name}` (required)"),
-            )
-        })
-    };
-    let (cd, ca) = (column("distance_m")?, column("alignment_m")?);
+            ));
+        }
+    }
     let mut table = TrackGeometryTable::default();
-    let mut record = csv::StringRecord::new();
     let mut last_line = 1;
-    while reader
-        .read_record(&mut record)
-        .map_err(|e| csv_error(path, e))?
-    {
-        let line = record.position().map_or(0, |p| p.line() as usize);
+    while rows.next()? {
+        let line = rows.line() as usize;
         last_line = line;
-        let get = |c: usize, name: &str| -> Result<f64> {
-            parse_number(record.get(c).unwrap_or(""))
-                .map_err(|m| ToolError::input(path, line, Some(name), m))?
+        let get = |slot: usize| -> Result<f64> {
+            let name = COLUMNS[slot];
+            rows.field(slot)
+                .map_err(|m| ToolError::input(&path, line, Some(name), m))?
                 .number()
                 .ok_or_else(|| {
-                    ToolError::input(path, line, Some(name), "empty; a number is required")
+                    ToolError::input(&path, line, Some(name), "empty; a number is required")
                 })
         };
-        let s = get(cd, "distance_m")?;
-        let a = get(ca, "alignment_m")?;
+        let s = get(0)?;
+        let a = get(1)?;
         if let Some(&prev) = table.distance_m.last()
             && s <= prev
         {
             return Err(ToolError::input(
-                path,
+                &path,
                 line,
                 Some("distance_m"),
                 format!("distance {s} m does not increase (previous row: {prev} m)"),
@@ -99,7 +106,7 @@ pub fn parse_track_geometry(inner: impl std::io::Read, path: &Path) -> Result<Tr
     }
     if table.distance_m.len() < 2 {
         return Err(ToolError::input(
-            path,
+            &path,
             last_line,
             None,
             format!(
