@@ -35,6 +35,25 @@ pub enum Command {
     /// Convert a numeric table (recording, track geometry, estimates)
     /// between CSV and Parquet, by the file extensions.
     Convert(ConvertArgs),
+    /// Estimate every recording of a fleet manifest in parallel: one trend
+    /// table (CSV and Parquet) and a figure per vehicle; resumable.
+    Fleet(FleetArgs),
+}
+
+/// `conicity fleet`.
+#[derive(Debug, Args)]
+pub struct FleetArgs {
+    /// The manifest (CSV or Parquet): recording, track_geometry, vehicle,
+    /// bogie, date, config; paths relative to the manifest.
+    #[arg(value_name = "MANIFEST")]
+    pub manifest: PathBuf,
+    /// Output directory: trend.csv, trend.parquet, figures/, records/ (one
+    /// per finished recording: a rerun skips them).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Cores to use (default: all).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(usize))]
+    pub threads: Option<usize>,
 }
 
 /// `conicity convert`.

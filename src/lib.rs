@@ -5,6 +5,7 @@ pub mod commands;
 pub mod config;
 pub mod contact_setup;
 pub mod error;
+pub mod fleet;
 pub mod geometry_report;
 pub mod io;
 pub mod paper_report;

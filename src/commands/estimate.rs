@@ -150,13 +150,19 @@ pub fn estimate_with_summary(
         Some(p) => EstimateConfig::from_file(p)?,
         None => EstimateConfig::defaults()?,
     };
+    let mut messages = Vec::new();
     let run = estimate_into(
         Source::File(measurements),
         track_geometry.map(Source::File),
         config,
         EstimatesSink::file(out),
         summary_json.is_some(),
-    )?;
+        &mut messages,
+    );
+    for m in &messages {
+        eprintln!("{m}");
+    }
+    let run = run?;
     if let (Some(path), Some(json)) = (summary_json, &run.summary_json) {
         let text = serde_json::to_string_pretty(json).map_err(|e| ToolError::Failed {
             context: format!("{}: summary", path.display()),
@@ -179,6 +185,9 @@ pub struct TableEstimate {
     /// The final estimate's summary (`--summary`), `None` when it cannot
     /// be evaluated.
     pub summary_json: Option<EstimateSummaryJson>,
+    /// What the command line prints on stderr before its last lines: the
+    /// track-record offset found, warnings about the speed.
+    pub messages: Vec<String>,
 }
 
 /// The estimate of `run` on tables in memory or files, into memory: what a
@@ -217,21 +226,55 @@ pub fn estimate_table(
     track_geometry: Option<Source<'_>>,
     config: Option<&EstimateConfig>,
 ) -> Result<TableEstimate> {
+    estimate_columns(measurements, track_geometry, config, EstimatesSink::Table)
+}
+
+/// [`estimate_table`] keeping only the estimates columns `columns` (in
+/// memory, in that order): a long recording's conicity without its 50
+/// other columns.
+///
+/// # Errors
+/// As [`estimate_table`]; [`ToolError::Usage`] for a name that is not an
+/// estimates column.
+pub fn estimate_table_columns(
+    measurements: Source<'_>,
+    track_geometry: Option<Source<'_>>,
+    config: Option<&EstimateConfig>,
+    columns: &[&str],
+) -> Result<TableEstimate> {
+    let names = columns.iter().map(|&c| c.to_owned()).collect();
+    estimate_columns(
+        measurements,
+        track_geometry,
+        config,
+        EstimatesSink::Columns(names),
+    )
+}
+
+fn estimate_columns(
+    measurements: Source<'_>,
+    track_geometry: Option<Source<'_>>,
+    config: Option<&EstimateConfig>,
+    sink: EstimatesSink,
+) -> Result<TableEstimate> {
     let config = match config {
         Some(c) => c.clone(),
         None => EstimateConfig::defaults()?,
     };
+    let mut messages = Vec::new();
     let run = estimate_into(
         measurements,
         track_geometry,
         config,
-        EstimatesSink::Table,
+        sink,
         false,
+        &mut messages,
     )?;
     Ok(TableEstimate {
         estimates: run.estimates.unwrap_or_default(),
         summary: run.summary,
         summary_json: run.summary_json,
+        messages,
     })
 }
 
@@ -251,6 +294,7 @@ fn estimate_into(
     mut config: EstimateConfig,
     sink: EstimatesSink,
     require_json: bool,
+    messages: &mut Vec<String>,
 ) -> Result<Run> {
     let measurements = source.name();
     let measurements = measurements.as_path();
@@ -290,10 +334,10 @@ fn estimate_into(
     let mut record_offset_m = 0.0;
     let record = match (geometry, &table) {
         (TrackGeometry::Unknown, Some(_)) => {
-            eprintln!(
+            messages.push(format!(
                 "estimate: note: track_geometry = \"unknown\" in {}; the track geometry is not used",
                 config.name()
-            );
+            ));
             None
         }
         (TrackGeometry::Unknown, None) => None,
@@ -311,7 +355,7 @@ fn estimate_into(
         (g, Some(t)) => {
             record_offset_m = match config.record_offset {
                 RecordOffset::Fixed(d) => d,
-                RecordOffset::Search => search_offset(source, t, &config)?,
+                RecordOffset::Search => search_offset(source, t, &config, messages)?,
             };
             // The record's s + d is the recording's s.
             let distance_m: Vec<f64> = t.distance_m.iter().map(|s| s - record_offset_m).collect();
@@ -489,7 +533,7 @@ fn estimate_into(
 
     let (lo, hi) = speed.range_mps;
     if !estimator.follows_speed() && (lo < 0.95 * configured_mps || hi > 1.05 * configured_mps) {
-        eprintln!(
+        messages.push(format!(
             "estimate: warning: the recording's speed ranges over {:.1} … {:.1} km/h, but \
              the linear-contact filters run at the configured {:.1} km/h throughout (set \
              `speed_kmh` in {}, or use the profile estimator, which follows the speed)",
@@ -497,7 +541,7 @@ fn estimate_into(
             hi * 3.6,
             config.speed_kmh,
             config.name()
-        );
+        ));
     }
     Ok(Run {
         summary,
@@ -569,6 +613,7 @@ fn search_offset(
     source: Source<'_>,
     table: &TrackGeometryTable,
     config: &EstimateConfig,
+    messages: &mut Vec<String>,
 ) -> Result<f64> {
     let measurements = source.name();
     let measurements = measurements.as_path();
@@ -619,23 +664,23 @@ fn search_offset(
         }
     })?;
     if found.resolved && !found.significant() {
-        eprintln!(
+        messages.push(format!(
             "estimate: the track record's offset searched, {:+.3} ± {:.3} m, is within {} σ of \
              0 and is not applied (set `record_offset_m` in the config if it is known)",
             found.offset_m, found.sigma_m, OFFSET_SIGNIFICANCE
-        );
+        ));
     } else if found.resolved {
-        eprintln!(
+        messages.push(format!(
             "estimate: the track record is offset by {:+.3} ± {:.3} m against the recording's \
              distance (searched; set `record_offset_m` in the config to fix it)",
             found.offset_m, found.sigma_m
-        );
+        ));
     } else {
-        eprintln!(
+        messages.push(format!(
             "estimate: warning: the track record's offset could not be found ({}); it is taken \
              as 0 (set `record_offset_m` in the config if it is known)",
             found.reason
-        );
+        ));
     }
     Ok(found.offset_to_use_m())
 }

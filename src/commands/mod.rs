@@ -3,6 +3,7 @@
 
 pub mod convert;
 pub mod estimate;
+pub mod fleet;
 pub mod geometry;
 pub mod paper;
 pub mod simulate;
@@ -27,6 +28,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Estimate(a) => estimate::run(&a),
         Command::Stability(a) => stability::run(&a),
         Command::Convert(a) => convert::run(&a),
+        Command::Fleet(a) => fleet::run(&a),
     }
 }
 

@@ -86,6 +86,8 @@ pub enum EstimatesSink {
     Parquet(PathBuf),
     /// Columns in memory ([`EstimatesWriter::finish`] returns them).
     Table,
+    /// The named columns only, in memory, in that order.
+    Columns(Vec<String>),
 }
 
 impl EstimatesSink {
@@ -111,9 +113,13 @@ pub const ROW_GROUP_ROWS: usize = 8 * BATCH_ROWS;
 
 /// The sink, opened.
 enum Out {
-    Csv { out: AtomicFile, line: String },
+    Csv {
+        out: AtomicFile,
+        line: String,
+    },
     Parquet(Box<ParquetSink>),
-    Table(ColumnTable),
+    /// The table and, for a selection, the row's value of each column.
+    Table(ColumnTable, Option<Vec<usize>>),
 }
 
 impl std::fmt::Debug for Out {
@@ -121,7 +127,7 @@ impl std::fmt::Debug for Out {
         f.write_str(match self {
             Out::Csv { .. } => "Csv",
             Out::Parquet(_) => "Parquet",
-            Out::Table(_) => "Table",
+            Out::Table(..) => "Table",
         })
     }
 }
@@ -160,7 +166,31 @@ impl EstimatesWriter {
                 AtomicFile::create(&path)?,
                 &columns,
             )?)),
-            EstimatesSink::Table => Out::Table(ColumnTable::with_columns(&columns, 1 << 12)),
+            EstimatesSink::Table => Out::Table(ColumnTable::with_columns(&columns, 1 << 12), None),
+            EstimatesSink::Columns(names) => {
+                let index = names
+                    .iter()
+                    .map(|n| {
+                        columns
+                            .iter()
+                            .position(|c| c == n)
+                            .ok_or_else(|| ToolError::Usage {
+                                argument: "columns".into(),
+                                message: format!("`{n}` is not an estimates column"),
+                            })
+                    })
+                    .collect::<Result<Vec<usize>>>()?;
+                let mut unique = index.clone();
+                unique.sort_unstable();
+                unique.dedup();
+                if unique.len() != index.len() {
+                    return Err(ToolError::Usage {
+                        argument: "columns".into(),
+                        message: "a column is named twice".into(),
+                    });
+                }
+                Out::Table(ColumnTable::with_columns(&names, 1 << 12), Some(index))
+            }
         };
         Ok(EstimatesWriter {
             out,
@@ -199,9 +229,15 @@ impl EstimatesWriter {
                 write_csv(out, line)
             }
             Out::Parquet(p) => p.push(&self.values),
-            Out::Table(t) => {
+            Out::Table(t, None) => {
                 for (i, &v) in self.values.iter().enumerate() {
                     t.push_value(i, v);
+                }
+                Ok(())
+            }
+            Out::Table(t, Some(index)) => {
+                for (i, &k) in index.iter().enumerate() {
+                    t.push_value(i, self.values[k]);
                 }
                 Ok(())
             }
@@ -285,7 +321,7 @@ impl EstimatesWriter {
         match self.out {
             Out::Csv { out, .. } => out.commit().map(|_| None),
             Out::Parquet(p) => p.finish().map(|_| None),
-            Out::Table(t) => Ok(Some(t)),
+            Out::Table(t, _) => Ok(Some(t)),
         }
     }
 }

@@ -19,6 +19,7 @@ pub use atomic::{AtomicFile, partial_path, write_atomic};
 pub use columns::ColumnTable;
 pub use estimates::{EstimatesSink, EstimatesWriter, ROW_GROUP_ROWS, estimates_columns};
 pub use fields::{FieldValue, fmt_f64, parse_number};
+pub(crate) use measurements::csv_error;
 pub use measurements::{
     DISTANCE_COLUMN, MeasurementReader, MeasurementRow, REQUIRED_MEASUREMENT_COLUMNS,
 };
