@@ -266,3 +266,46 @@ fn trend_rows_round_trip_through_their_record() {
     let back: TrendRow = serde_json::from_str(&serde_json::to_string(&r).unwrap()).unwrap();
     assert_eq!(back, r);
 }
+
+#[test]
+fn a_parquet_manifest_reads_as_its_csv() {
+    use std::sync::Arc;
+
+    use arrow_array::{ArrayRef, RecordBatch, StringArray};
+    use arrow_schema::{DataType, Field, Schema};
+    use conicity::fleet::{MANIFEST_COLUMNS, read_manifest};
+
+    let dir = tempfile::tempdir().unwrap();
+    let rows = [
+        ["a/r1.csv", "a/tg.csv", "v1", "1", "2026-01-05", ""],
+        ["a/r2.parquet", "", "v2", "2", "2026-02-28", "c.toml"],
+    ];
+    let csv_path = dir.path().join("m.csv");
+    let mut text = MANIFEST_COLUMNS.join(",") + "\n";
+    for r in &rows {
+        text += &(r.join(",") + "\n");
+    }
+    std::fs::write(&csv_path, text).unwrap();
+    let schema = Arc::new(Schema::new(
+        MANIFEST_COLUMNS
+            .iter()
+            .map(|n| Field::new(*n, DataType::Utf8, true))
+            .collect::<Vec<_>>(),
+    ));
+    let columns: Vec<ArrayRef> = (0..6)
+        .map(|k| Arc::new(rows.iter().map(|r| Some(r[k])).collect::<StringArray>()) as ArrayRef)
+        .collect();
+    let pq_path = dir.path().join("m.parquet");
+    let mut w = parquet::arrow::ArrowWriter::try_new(
+        std::fs::File::create(&pq_path).unwrap(),
+        schema.clone(),
+        None,
+    )
+    .unwrap();
+    w.write(&RecordBatch::try_new(schema, columns).unwrap()).unwrap();
+    w.close().unwrap();
+    let from_csv = read_manifest(&csv_path).unwrap();
+    assert_eq!(from_csv.len(), 2);
+    assert_eq!(from_csv[1].config, "c.toml");
+    assert_eq!(read_manifest(&pq_path).unwrap(), from_csv);
+}
