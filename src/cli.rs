@@ -27,6 +27,9 @@ pub enum Command {
     /// Simulate a scenario file: measurement, truth and recorded
     /// track-geometry CSVs.
     Simulate(SimulateArgs),
+    /// Simulate a fleet (vehicles × recording days, wheels wearing hollow
+    /// with mileage): recordings, track geometry, a manifest and the truth.
+    SimulateFleet(SimulateFleetArgs),
     /// Estimate the conicity from a measurement CSV (recorded or simulated),
     /// streaming row by row.
     Estimate(EstimateArgs),
@@ -102,6 +105,19 @@ pub struct SimulateArgs {
     pub scenario: PathBuf,
     /// Output directory for measurements.csv, truth.csv and
     /// track_geometry_recorded.csv.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+/// `conicity simulate-fleet`.
+#[derive(Debug, Args)]
+pub struct SimulateFleetArgs {
+    /// The fleet specification (TOML; see `scenarios/fleet-demo.toml` and
+    /// docs/fleet.md).
+    #[arg(value_name = "SPEC.toml")]
+    pub spec: PathBuf,
+    /// Output directory for manifest.csv, truth.csv, fleet_config.toml and
+    /// the recordings/, track/, wheels/ and scenarios/ folders.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
 }

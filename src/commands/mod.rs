@@ -5,6 +5,7 @@ pub mod estimate;
 pub mod geometry;
 pub mod paper;
 pub mod simulate;
+pub mod simulate_fleet;
 pub mod stability;
 
 use std::ffi::OsString;
@@ -23,6 +24,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Paper(a) => paper::run(&a),
         Command::Geometry(a) => geometry::run(&a),
         Command::Simulate(a) => simulate::run(&a),
+        Command::SimulateFleet(a) => simulate_fleet::run(&a),
         Command::Estimate(a) => estimate::run(&a),
         Command::Stability(a) => stability::run(&a),
     }
