@@ -15,7 +15,7 @@
 //!
 //! [wear]
 //! conicity_start = 0.18        # tanγe(3 mm) at mileage 0 …
-//! conicity_end = 0.35          # … and at the fleet's largest mileage and wear rate
+//! conicity_end = 0.35          # … and of the most worn wheelset on the last day
 //! # depth_start_mm = 0.0       # or the hollow depths themselves (mm)
 //! # depth_end_mm = 0.75
 //! initial_mileage_km = 0.0     # each wheelset's mileage at the first day: uniform 0 … this (default 0)
@@ -158,9 +158,9 @@ pub enum BaseScenario {
 /// How the wear law's end points are given.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum WearTarget {
-    /// tanγe(3 mm) at mileage 0 and at the fleet's largest mileage with the
-    /// fastest wear rate; mapped to hollow depths by solving the contact
-    /// (docs/fleet.md).
+    /// tanγe(3 mm) at mileage 0 and of the fleet's most worn wheelset on
+    /// the last recording day; mapped to hollow depths by solving the
+    /// contact (docs/fleet.md).
     Conicity {
         /// At mileage 0.
         start: f64,
@@ -230,13 +230,6 @@ impl FleetSpec {
     /// Number of recordings: vehicles × bogies × days.
     pub fn recordings(&self) -> usize {
         self.vehicles.len() * self.bogies * self.days
-    }
-
-    /// The largest mileage a wheelset reaches (km): the largest initial
-    /// mileage plus the mileage up to the last recording day.
-    pub fn max_mileage_km(&self) -> f64 {
-        self.wear.initial_mileage_km
-            + self.km_per_day * (self.days_between * (self.days as i64 - 1)) as f64
     }
 
     /// Reads and validates a spec file.
@@ -628,8 +621,6 @@ mod tests {
         assert_eq!(s.scenario_line, 10);
         assert_eq!(s.wear.target_lines, [12, 13]);
         assert_eq!((s.wear.half_width_mm, s.wear.centre_mm), (30.0, 0.0));
-        // 5000 + 1000 km/day × 3 days × 3 intervals.
-        assert_eq!(s.max_mileage_km(), 14_000.0);
         let named = GOOD.replace("vehicles = 3", "vehicles = [\"ICE-1\", \"ICE_2\"]");
         assert_eq!(parse(&named).unwrap().vehicles, ["ICE-1", "ICE_2"]);
         let paper = GOOD.replace("\"base.toml\"", "\"tangent-1in40\"");
@@ -682,12 +673,22 @@ mod tests {
         let d = Date::parse("2023-12-30").unwrap();
         assert_eq!(d.plus_days(2).to_string(), "2024-01-01");
         assert_eq!(
-            Date::parse("2024-02-29").unwrap().plus_days(365).to_string(),
+            Date::parse("2024-02-29")
+                .unwrap()
+                .plus_days(365)
+                .to_string(),
             "2025-02-28"
         );
         assert_eq!(Date::parse("1970-01-01").unwrap().days, 0);
         assert_eq!(Date::parse("2000-03-01").unwrap().days, 11_017);
-        for bad in ["2026-1-05", "2026/01/05", "2026-13-01", "2100-02-29", "0999-01-01", "+026-01-05"] {
+        for bad in [
+            "2026-1-05",
+            "2026/01/05",
+            "2026-13-01",
+            "2100-02-29",
+            "0999-01-01",
+            "+026-01-05",
+        ] {
             assert!(Date::parse(bad).is_err(), "{bad}");
         }
         // Round trip over 3000 consecutive days.

@@ -68,7 +68,10 @@ impl HollowShape {
                 ),
             ));
         }
-        let (lo, hi) = (self.centre_mm - self.half_width_mm, self.centre_mm + self.half_width_mm);
+        let (lo, hi) = (
+            self.centre_mm - self.half_width_mm,
+            self.centre_mm + self.half_width_mm,
+        );
         if !(self.centre_mm.is_finite() && lo >= TREAD_MIN_MM && hi <= TREAD_MAX_MM) {
             return Err(RailError::invalid(
                 "centre_mm",
@@ -213,7 +216,16 @@ mod tests {
         assert_eq!(h, SHAPE.depth_mm);
         assert_eq!(dh, 0.0);
         let worn = HollowWornS1002::new(SHAPE).unwrap();
-        for s in [-70.0, -40.0, -28.0, -28.0 + 1e-9, 32.0, 32.5, 45.0, 60.0] {
+        for s in [
+            -70.0,
+            -40.0,
+            -28.0 - 1e-9,
+            -28.0,
+            32.0,
+            32.0 + 1e-9,
+            45.0,
+            60.0,
+        ] {
             // At and beyond the edges (−28 and +32 mm) the new profile.
             assert_eq!(SHAPE.removed(s), (0.0, 0.0, 0.0), "at {s}");
             assert_eq!(worn.height_mm(s), S1002.height_mm(s), "at {s}");
@@ -238,7 +250,10 @@ mod tests {
             };
             let (h, dh, _) = SHAPE.removed(inside);
             let k = PI / (2.0 * 30.0);
-            assert!(h > 0.0 && h < SHAPE.depth_mm * (k * eps).powi(2) * 1.01, "{h}");
+            assert!(
+                h > 0.0 && h < SHAPE.depth_mm * (k * eps).powi(2) * 1.01,
+                "{h}"
+            );
             assert!(dh.abs() < SHAPE.depth_mm * 2.0 * k * k * eps * 1.01, "{dh}");
         }
         // The analytic slope and curvature against central differences of
@@ -250,7 +265,10 @@ mod tests {
             let num1 = (SHAPE.removed(s + step).0 - SHAPE.removed(s - step).0) / (2.0 * step);
             let num2 = (SHAPE.removed(s + step).1 - SHAPE.removed(s - step).1) / (2.0 * step);
             assert!((dh - num1).abs() < 1e-9, "slope at {s}: {dh} vs {num1}");
-            assert!((ddh - num2).abs() < 1e-9, "curvature at {s}: {ddh} vs {num2}");
+            assert!(
+                (ddh - num2).abs() < 1e-9,
+                "curvature at {s}: {ddh} vs {num2}"
+            );
         }
         // Monotone from the centre to each edge: one bell, no ripple.
         let mut last = SHAPE.depth_mm;
@@ -280,11 +298,35 @@ mod tests {
             Err(RailError::InvalidParameter { field, .. }) => assert_eq!(field, key),
             other => panic!("{other:?}"),
         };
-        bad(HollowShape { depth_mm: -0.1, ..SHAPE }, "depth_mm");
-        bad(HollowShape { depth_mm: f64::NAN, ..SHAPE }, "depth_mm");
-        bad(HollowShape { half_width_mm: 0.0, ..SHAPE }, "half_width_mm");
+        bad(
+            HollowShape {
+                depth_mm: -0.1,
+                ..SHAPE
+            },
+            "depth_mm",
+        );
+        bad(
+            HollowShape {
+                depth_mm: f64::NAN,
+                ..SHAPE
+            },
+            "depth_mm",
+        );
+        bad(
+            HollowShape {
+                half_width_mm: 0.0,
+                ..SHAPE
+            },
+            "half_width_mm",
+        );
         // Band reaching the flange root.
-        bad(HollowShape { centre_mm: -10.0, ..SHAPE }, "centre_mm");
+        bad(
+            HollowShape {
+                centre_mm: -10.0,
+                ..SHAPE
+            },
+            "centre_mm",
+        );
     }
 
     #[test]
@@ -293,7 +335,8 @@ mod tests {
         let worn = HollowWornS1002::new(SHAPE).unwrap();
         let text = worn.point_list(0.1, "test wheel").unwrap();
         assert!(text.starts_with("# test wheel\n# S1002 with hollow wear"));
-        let read = MeasuredProfile::from_text(&text, "w.csv", &PointListOptions::default()).unwrap();
+        let read =
+            MeasuredProfile::from_text(&text, "w.csv", &PointListOptions::default()).unwrap();
         assert_eq!(read.domain_mm(), (-70.0, 60.0));
         // On the tread the spline through 0.1 mm points reproduces the
         // analytic worn profile to well under a micrometre.

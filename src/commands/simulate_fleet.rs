@@ -240,9 +240,8 @@ impl BaseRun {
             }
         };
         let scenario = Scenario::from_toml_str_in(&text, &name, &base_dir)?;
-        let table: toml::Table = toml::from_str(&text).map_err(|e| {
-            ToolError::input(&name, 0, None, e.message().trim().replace('\n', " "))
-        })?;
+        let table: toml::Table = toml::from_str(&text)
+            .map_err(|e| ToolError::input(&name, 0, None, e.message().trim().replace('\n', " ")))?;
         // The rails of a profile base scenario; S1002/60E1 1:40 otherwise
         // (a linear or Δr-table base has no rail to take).
         let contact = match &scenario.contact {
@@ -395,7 +394,12 @@ fn wear_depths(spec: &FleetSpec, base: &BaseRun) -> Result<(f64, f64)> {
         if target == f0 {
             return Ok(0.0);
         }
-        solve_depth(|d| tan_gamma_e_3mm(spec, base, d), target, (0.0, f0), (MAX_DEPTH_MM, fmax))
+        solve_depth(
+            |d| tan_gamma_e_3mm(spec, base, d),
+            target,
+            (0.0, f0),
+            (MAX_DEPTH_MM, fmax),
+        )
     };
     let (a, b) = rayon::join(|| solve(start), || solve(end));
     Ok((a?, b?))
@@ -500,31 +504,44 @@ const RECORDING_SEED: u64 = 2;
 
 /// Every recording: the wheelsets' mileage and hollow depth on its day, and
 /// its scenario seed. Wheelset k of (vehicle, bogie) starts at mileage
-/// u₁ · initial_mileage_km and wears at (1 − u₂ · rate_spread) × the
-/// fastest rate; its depth is linear in mileage (wear volume proportional
-/// to distance run), from `depth_start` at mileage 0 to `depth_end` at the
-/// fleet's largest mileage with the fastest rate.
+/// u₁ · initial_mileage_km and wears at a rate (1 − u₂ · rate_spread) × the
+/// fastest; its depth is linear in mileage (wear volume proportional to
+/// distance run), `depth_start` at mileage 0, and the fastest rate is the
+/// one that brings the most worn wheelset of the fleet to `depth_end` on
+/// its last recording day.
 fn plan(spec: &FleetSpec, depth_start: f64, depth_end: f64) -> Vec<PlannedRecording> {
-    let max_km = spec.max_mileage_km();
+    let last_day_km = spec.km_per_day * (spec.days_between * (spec.days as i64 - 1)) as f64;
+    // (initial mileage, relative rate) of each wheelset, by (vehicle, bogie).
+    let draws: Vec<[(f64, f64); 2]> = (0..spec.vehicles.len())
+        .flat_map(|v| (0..spec.bogies).map(move |b| (v, b)))
+        .map(|(v, b)| {
+            [0u64, 1].map(|w| {
+                let key = hash(&[spec.seed, WEAR_DRAW, v as u64, b as u64, w]);
+                (
+                    unit(key) * spec.wear.initial_mileage_km,
+                    1.0 - unit(hash(&[key, 1])) * spec.wear.rate_spread,
+                )
+            })
+        })
+        .collect();
+    // Relative wear (rate × mileage) of the most worn wheelset on the last
+    // day; 0 only if nothing wears (then every wheel has depth_start).
+    let most_worn = draws
+        .iter()
+        .flatten()
+        .map(|(m0, rate)| rate * (m0 + last_day_km))
+        .fold(0.0, f64::max);
     let mut out = Vec::with_capacity(spec.recordings());
     for (v, vehicle) in spec.vehicles.iter().enumerate() {
         for b in 0..spec.bogies {
-            let draws: [(f64, f64); 2] = [0u64, 1].map(|w| {
-                let key = [spec.seed, WEAR_DRAW, v as u64, b as u64, w];
-                let u1 = unit(hash(&key));
-                let u2 = unit(hash(&[hash(&key), 1]));
-                (
-                    u1 * spec.wear.initial_mileage_km,
-                    1.0 - u2 * spec.wear.rate_spread,
-                )
-            });
+            let wheelset_draws = draws[v * spec.bogies + b];
             for day in 0..spec.days {
                 let elapsed_days = spec.days_between * day as i64;
                 let date = spec.start_date.plus_days(elapsed_days);
-                let wheelsets = draws.map(|(m0, rate)| {
+                let wheelsets = wheelset_draws.map(|(m0, rate)| {
                     let mileage_km = m0 + spec.km_per_day * elapsed_days as f64;
-                    let worn = if max_km > 0.0 {
-                        rate * mileage_km / max_km
+                    let worn = if most_worn > 0.0 {
+                        rate * mileage_km / most_worn
                     } else {
                         0.0
                     };
@@ -534,8 +551,7 @@ fn plan(spec: &FleetSpec, depth_start: f64, depth_end: f64) -> Vec<PlannedRecord
                     }
                 });
                 // Scenario seeds are TOML integers (i64): 63 bits.
-                let seed =
-                    hash(&[spec.seed, RECORDING_SEED, v as u64, b as u64, day as u64]) >> 1;
+                let seed = hash(&[spec.seed, RECORDING_SEED, v as u64, b as u64, day as u64]) >> 1;
                 out.push(PlannedRecording {
                     id: format!("{vehicle}_{}_{date}", b + 1),
                     vehicle: v,
@@ -574,7 +590,11 @@ fn simulate_recording(
         );
         let text = worn_wheel(spec, w.depth_mm)?.point_list(PROFILE_STEP_MM, &comment)?;
         write_atomic(&dir.join("wheels").join(&name), text.as_bytes())?;
-        let key = if i == 0 { "contact" } else { "trailing_contact" };
+        let key = if i == 0 {
+            "contact"
+        } else {
+            "trailing_contact"
+        };
         table.insert(
             key.into(),
             base.contact_table(&format!("../wheels/{name}"))?.into(),
@@ -673,8 +693,14 @@ mod tests {
         let xs: Vec<f64> = (0..n).map(|i| unit(hash(&[7, WEAR_DRAW, i]))).collect();
         let mean = xs.iter().sum::<f64>() / n as f64;
         let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
-        assert!((mean - 0.5).abs() < 4.0 * (1.0 / 12.0 / n as f64).sqrt(), "{mean}");
-        assert!((var - 1.0 / 12.0).abs() < 4.0 * (1.0 / 180.0 / n as f64).sqrt(), "{var}");
+        assert!(
+            (mean - 0.5).abs() < 4.0 * (1.0 / 12.0 / n as f64).sqrt(),
+            "{mean}"
+        );
+        assert!(
+            (var - 1.0 / 12.0).abs() < 4.0 * (1.0 / 180.0 / n as f64).sqrt(),
+            "{var}"
+        );
         assert!(xs.iter().all(|x| (0.0..1.0).contains(x)));
         // Keys differing in one part give different draws.
         assert_ne!(hash(&[1, 2, 3]), hash(&[1, 3, 2]));
