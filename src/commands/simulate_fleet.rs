@@ -311,9 +311,18 @@ impl BaseRun {
             "# `conicity estimate` configuration of the simulated fleet {}:\n\
              # the base scenario's speed, sample rate and nominal vehicle, and the\n\
              # new S1002 on its rails as the nominal profiles.\n{body}",
-            comment_text(&spec.source.display().to_string())
+            file_label(&spec.source)
         ))
     }
+}
+
+/// The file name of `path` for the written files' comments: not the path
+/// as typed, so the bytes do not depend on where the command ran from.
+fn file_label(path: &Path) -> String {
+    comment_text(&path.file_name().map_or_else(
+        || path.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    ))
 }
 
 /// `text` on one comment line.
@@ -580,7 +589,7 @@ fn simulate_recording(
         let name = format!("{}_w{}.csv", rec.id, i + 1);
         let comment = format!(
             "Simulated fleet {}: vehicle {}, bogie {}, {}, wheelset {} ({}), mileage {} km",
-            comment_text(&spec.source.display().to_string()),
+            file_label(&spec.source),
             spec.vehicles[rec.vehicle],
             rec.bogie_label(),
             rec.date,
@@ -605,7 +614,7 @@ fn simulate_recording(
         "description".into(),
         format!(
             "Simulated fleet {}: vehicle {}, bogie {}, {}; hollow depths {} and {} mm",
-            comment_text(&spec.source.display().to_string()),
+            file_label(&spec.source),
             spec.vehicles[rec.vehicle],
             rec.bogie_label(),
             rec.date,
@@ -624,8 +633,8 @@ fn simulate_recording(
          # with this day's worn wheels (wheels/), its own seed and duration.\n\
          # `conicity simulate` of this file reproduces the recording.\n{body}",
         rec.id,
-        comment_text(&spec.source.display().to_string()),
-        comment_text(&base.name),
+        file_label(&spec.source),
+        file_label(Path::new(&base.name)),
     );
     write_atomic(&scenario_path, text.as_bytes())?;
 
