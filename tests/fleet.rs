@@ -302,7 +302,8 @@ fn a_parquet_manifest_reads_as_its_csv() {
         None,
     )
     .unwrap();
-    w.write(&RecordBatch::try_new(schema, columns).unwrap()).unwrap();
+    w.write(&RecordBatch::try_new(schema, columns).unwrap())
+        .unwrap();
     w.close().unwrap();
     let from_csv = read_manifest(&csv_path).unwrap();
     assert_eq!(from_csv.len(), 2);

@@ -7,6 +7,7 @@ pub mod fleet;
 pub mod geometry;
 pub mod paper;
 pub mod simulate;
+pub mod simulate_fleet;
 pub mod stability;
 
 use std::ffi::OsString;
@@ -25,6 +26,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Paper(a) => paper::run(&a),
         Command::Geometry(a) => geometry::run(&a),
         Command::Simulate(a) => simulate::run(&a),
+        Command::SimulateFleet(a) => simulate_fleet::run(&a),
         Command::Estimate(a) => estimate::run(&a),
         Command::Stability(a) => stability::run(&a),
         Command::Convert(a) => convert::run(&a),
