@@ -1,0 +1,385 @@
+"""Wheelset equivalent-conicity estimation from Python.
+
+The ``conicity`` command-line tool as functions, with numpy arrays in and
+out (docs/python.md):
+
+- :func:`geometry`: the wheel–rail contact of a profile pair and its EN 15302
+  equivalent conicity (``conicity geometry --json``);
+- :func:`conicity_function`: the EN 15302 conicity function of a Δr table
+  (``conicity geometry --delta-r FILE --json``);
+- :func:`simulate`: the truth run of a scenario (``conicity simulate``);
+- :func:`estimate`: the conicity estimator on a recording
+  (``conicity estimate``), returning :class:`Estimates`;
+- :func:`stability`: the critical speed against conicity
+  (``conicity stability --json``).
+
+Errors are :class:`ConicityError` (:class:`InputError`,
+:class:`ComputationError`, :class:`FileError`) whose message is exactly the
+line the command line prints after ``conicity: error: ``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from typing import Any, Dict, Iterator, List, Optional, Tuple, Union
+
+import numpy as np
+
+from . import _conicity
+from ._errors import ComputationError, ConicityError, FileError, InputError
+
+__all__ = [
+    "ConicityError",
+    "InputError",
+    "ComputationError",
+    "FileError",
+    "Estimates",
+    "geometry",
+    "conicity_function",
+    "simulate",
+    "estimate",
+    "stability",
+]
+
+__version__ = "0.1.0"
+
+PathLike = Union[str, "os.PathLike[str]"]
+"""A file path: a ``str`` or an ``os.PathLike`` (``pathlib.Path``)."""
+
+Columns = Mapping[str, Any]
+"""Named columns: a mapping of column name to a 1-D array-like of numbers."""
+
+
+def _is_path(value: object) -> bool:
+    return isinstance(value, (str, os.PathLike))
+
+
+def _is_mapping(value: object) -> bool:
+    return isinstance(value, Mapping) or (
+        hasattr(value, "keys") and hasattr(value, "__getitem__")
+    )
+
+
+def _columns(value: Any, what: str) -> List[Tuple[str, np.ndarray]]:
+    """Named columns as contiguous float64 arrays, in the mapping's order."""
+    columns = []
+    for key in value.keys():
+        if not isinstance(key, str):
+            raise InputError(f"{what}: column names must be strings, got {key!r}")
+        try:
+            array = np.ascontiguousarray(np.asarray(value[key], dtype=np.float64))
+        except (TypeError, ValueError) as e:
+            raise InputError(f"{what}: field `{key}`: not numbers: {e}") from None
+        if array.ndim != 1:
+            raise InputError(
+                f"{what}: field `{key}`: expected a 1-D array, got shape {array.shape}"
+            )
+        columns.append((key, array))
+    return columns
+
+
+def _path_or_columns(value: Any, what: str) -> Union[str, List[Tuple[str, np.ndarray]]]:
+    if _is_path(value):
+        return os.fspath(value)
+    if _is_mapping(value):
+        return _columns(value, what)
+    raise InputError(
+        f"{what}: expected a file path or a mapping of column name to array, "
+        f"got {type(value).__name__}"
+    )
+
+
+def geometry(
+    *,
+    wheel: PathLike = "s1002",
+    rail: PathLike = "60e1",
+    inclination: float = 40.0,
+    gauge: float = 1435.0,
+    back_to_back: float = 1360.0,
+    delta_r: Union[PathLike, Columns, None] = None,
+) -> Dict[str, Any]:
+    """Contact geometry and EN 15302 equivalent conicity of a wheel and rail
+    pair, as ``conicity geometry --json``.
+
+    Args:
+        wheel: ``"s1002"`` or a wheel profile file (lateral, vertical in mm).
+        rail: ``"60e1"`` or a rail profile file.
+        inclination: rail inclination 1:N (``40.0`` is 1:40;
+            ``float("inf")`` for vertical rails).
+        gauge: track gauge (mm).
+        back_to_back: wheelset back-to-back distance (mm).
+        delta_r: a Δr table instead of profiles (see
+            :func:`conicity_function`); the other arguments must then keep
+            their defaults.
+
+    Returns:
+        The JSON object of ``conicity geometry --json`` as a dict:
+        ``label``, ``wheel``, ``rail``, ``inclination_n`` (absent for
+        vertical rails), ``gauge_mm``, ``back_to_back_mm``,
+        ``tan_gamma_e_3mm`` and ``np_per_mm_by_method`` (dicts with
+        ``harmonic``, ``kinematic``, ``regression``), ``np_per_mm``,
+        ``contact_jumps``, and ``curve``: a dict of float64 arrays
+        ``amplitude_mm``, ``harmonic``, ``kinematic``, ``regression`` (the
+        JSON's list of points as columns).
+
+    Raises:
+        InputError: an out-of-range setting (the message names the command
+            line's argument, e.g. ``argument `--gauge`: …``) or a malformed
+            profile file (file and line).
+        FileError: a profile file that cannot be read.
+        ComputationError: the contact could not be solved.
+
+    Example:
+        >>> import conicity
+        >>> g = conicity.geometry(wheel="s1002", rail="60e1", inclination=40)
+        >>> round(g["tan_gamma_e_3mm"]["kinematic"], 2)
+        0.18
+    """
+    if delta_r is not None:
+        defaults = (wheel, rail, inclination, gauge, back_to_back)
+        if defaults != ("s1002", "60e1", 40.0, 1435.0, 1360.0):
+            raise InputError(
+                "argument `delta_r`: a Δr table is used instead of the profiles; "
+                "do not also give wheel, rail, inclination, gauge or back_to_back"
+            )
+        return conicity_function(delta_r)
+    return _conicity.geometry(
+        os.fspath(wheel), os.fspath(rail), float(inclination), float(gauge), float(back_to_back)
+    )
+
+
+def conicity_function(delta_r_table: Union[PathLike, Columns]) -> Dict[str, Any]:
+    """The EN 15302 conicity function of a rolling-radius-difference table,
+    as ``conicity geometry --delta-r FILE --json``.
+
+    Args:
+        delta_r_table: a ``y_mm,delta_r_mm`` CSV file, or a mapping with
+            the arrays ``y_mm`` (strictly increasing lateral displacement,
+            mm) and ``delta_r_mm`` (Δr = r_right − r_left, mm).
+
+    Returns:
+        A dict: ``label``, ``delta_r_file`` (only for a file),
+        ``tan_gamma_e_3mm`` and ``np_per_mm_by_method`` (dicts by method:
+        ``harmonic``, ``kinematic``, ``regression``), ``np_per_mm`` (the
+        kinematic one), and ``curve``: float64 arrays ``amplitude_mm``
+        (0.5, 0.6, … 10 mm, as far as the table reaches), ``harmonic``,
+        ``kinematic``, ``regression`` (tanγe by each method).
+
+    Raises:
+        InputError: a malformed table (file and line, or the index of the
+            point), a mapping without ``y_mm`` or ``delta_r_mm``.
+        FileError: the file cannot be read.
+
+    Example:
+        >>> import numpy as np, conicity
+        >>> y = np.linspace(-10.0, 10.0, 201)
+        >>> f = conicity.conicity_function({"y_mm": y, "delta_r_mm": 0.4 * y})
+        >>> round(f["tan_gamma_e_3mm"]["kinematic"], 6)   # a cone: Δr = 2λy
+        0.2
+    """
+    if _is_path(delta_r_table):
+        return _conicity.conicity_function_file(os.fspath(delta_r_table))
+    if not _is_mapping(delta_r_table):
+        raise InputError(
+            "delta_r_table: expected a file path or a mapping with `y_mm` and "
+            f"`delta_r_mm`, got {type(delta_r_table).__name__}"
+        )
+    columns = dict(_columns(delta_r_table, "delta_r_table"))
+    extra = sorted(set(columns) - {"y_mm", "delta_r_mm"})
+    if extra:
+        raise InputError(
+            f"delta_r_table: unknown key `{extra[0]}` (expected `y_mm` and `delta_r_mm`)"
+        )
+    for key in ("y_mm", "delta_r_mm"):
+        if key not in columns:
+            raise InputError(f"delta_r_table: missing key `{key}`")
+    return _conicity.conicity_function_table(columns["y_mm"], columns["delta_r_mm"])
+
+
+def simulate(
+    scenario: Union[PathLike, Mapping[str, Any]], out: Optional[PathLike] = None
+) -> Dict[str, Dict[str, np.ndarray]]:
+    """Simulates a scenario, as ``conicity simulate SCENARIO --out DIR``.
+
+    Args:
+        scenario: a scenario TOML file (file paths in it relative to its
+            directory), or a mapping with the file's keys (nested dicts for
+            tables, a list of dicts for ``track.segments``; file paths in it
+            relative to the current directory). docs/simulator.md lists the
+            keys.
+        out: also write ``measurements.csv``, ``truth.csv``,
+            ``track_geometry_recorded.csv`` and ``vehicle_truth.toml`` into
+            this directory (created if needed), as the command does.
+
+    Returns:
+        ``{"measurements": …, "truth": …, "track_geometry": …}``, each a
+        dict of column name to float64 array with the columns and values of
+        the CSV the command writes (``track_geometry`` is
+        ``track_geometry_recorded.csv``). A missing sensor sample is NaN
+        (an empty field in the CSV).
+
+    Raises:
+        InputError: a malformed scenario. The message names the file (or
+            ``<scenario dict>`` for a mapping, whose line numbers count in
+            its TOML rendering, keys sorted), the line and the dotted key.
+        FileError: a file cannot be read or written.
+        ComputationError: the simulation failed.
+
+    Example:
+        >>> import conicity
+        >>> run = conicity.simulate({
+        ...     "name": "short", "speed_kmh": 100.0, "duration_s": 0.5,
+        ...     "track": {"segments": [{"type": "tangent", "length_m": 100.0}]},
+        ...     "contact": {"model": "linear", "conicity": 0.2}})
+        >>> run["measurements"]["time_s"].shape
+        (501,)
+    """
+    if _is_path(scenario):
+        scenario = os.fspath(scenario)
+    elif not isinstance(scenario, Mapping):
+        raise InputError(
+            f"scenario: expected a file path or a mapping, got {type(scenario).__name__}"
+        )
+    return _conicity.simulate(scenario, None if out is None else os.fspath(out))
+
+
+class Estimates(Mapping):
+    """The result of :func:`estimate`: a read-only mapping of the estimates
+    CSV's column names (in the CSV's order) to float64 arrays, one value per
+    measurement row; flag columns (``diverging``, ``conicity_1_held``, …)
+    are 0.0 or 1.0.
+
+    Attributes:
+        summary: what the run did (the lines ``conicity estimate`` prints):
+            ``rows``, ``steps``, ``gap_steps``, ``sample_period_s``,
+            ``conicity`` (final estimate of both wheelsets, a float64 array),
+            ``diverging_steps``, ``contact`` (``"linear"`` or
+            ``"profile"``), ``notes`` (per wheelset a caution or None),
+            ``record_offset_m``.
+        summary_json: the document ``conicity estimate --summary FILE``
+            writes (per wheelset tanγe(3 mm), Np, the conicity function and
+            Δr with their standard deviations) as a dict with float64
+            arrays, or None.
+    """
+
+    def __init__(
+        self,
+        columns: List[Tuple[str, np.ndarray]],
+        summary: Dict[str, Any],
+        summary_json: Optional[Dict[str, Any]],
+    ) -> None:
+        self._columns: Dict[str, np.ndarray] = {}
+        for name, values in columns:
+            values.flags.writeable = False
+            self._columns[name] = values
+        self.summary = summary
+        self.summary_json = summary_json
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self._columns[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._columns)
+
+    def __len__(self) -> int:
+        return len(self._columns)
+
+    def __repr__(self) -> str:
+        rows = self.summary.get("rows")
+        return f"<conicity.Estimates: {len(self)} columns, {rows} rows>"
+
+    def to_dict(self) -> Dict[str, np.ndarray]:
+        """The columns as a plain dict (the same arrays)."""
+        return dict(self._columns)
+
+    def to_arrow(self) -> Any:
+        """The columns as a ``pyarrow.Table`` (same names and order).
+
+        Raises:
+            ImportError: pyarrow is not installed.
+        """
+        import pyarrow
+
+        return pyarrow.table(self._columns)
+
+
+def estimate(
+    measurements: Union[PathLike, Columns],
+    track_geometry: Union[PathLike, Columns, None] = None,
+    config: Union[PathLike, Mapping[str, Any], None] = None,
+) -> Estimates:
+    """Runs the conicity estimator on a recording, as ``conicity estimate
+    --measurements M [--track-geometry T] [--config C] --out FILE.csv
+    [--summary FILE.json]``. The GIL is released while the filter runs.
+
+    Args:
+        measurements: the measurement CSV, or a mapping of its column names
+            to 1-D arrays (``time_s``, ``accel_wheelset1_mps2``,
+            ``accel_wheelset2_mps2``, ``gyro_bogie_radps``,
+            ``accel_bogie_mps2``, optionally ``distance_m``, ``speed_mps``;
+            NaN in a sensor column is a missing sample, like an empty CSV
+            field).
+        track_geometry: the track-geometry CSV or such a mapping
+            (``distance_m``, ``alignment_m``, optionally
+            ``curvature_per_m``, ``cant_rad``).
+        config: the configuration TOML file, or a mapping with its keys
+            (docs/user-guide.md, "Configuration").
+
+    Returns:
+        :class:`Estimates`: ``keys()`` are the estimates CSV's columns, in
+        order; ``.summary`` and ``.summary_json`` the run's summaries;
+        ``.to_arrow()`` a ``pyarrow.Table``.
+
+    Raises:
+        InputError: bad input, with the command line's message: the file
+            (for a mapping: ``measurements`` or ``track_geometry``; a config
+            mapping: ``<config dict>``), the CSV line (row index + 2 for a
+            mapping) and the field.
+        FileError: a file cannot be read.
+        ComputationError: a filter step failed (the line where).
+    """
+    m = _path_or_columns(measurements, "measurements")
+    t = None if track_geometry is None else _path_or_columns(track_geometry, "track_geometry")
+    if config is None or _is_path(config):
+        c: Any = None if config is None else os.fspath(config)
+    elif isinstance(config, Mapping):
+        c = config
+    else:
+        raise InputError(
+            f"config: expected a file path or a mapping, got {type(config).__name__}"
+        )
+    columns, summary, summary_json = _conicity.estimate(m, t, c)
+    return Estimates(columns, summary, summary_json)
+
+
+def stability(speed_kmh: float = 250.0, vehicle: Optional[PathLike] = None) -> Dict[str, Any]:
+    """Critical (hunting) speed of the half vehicle against equivalent
+    conicity, as ``conicity stability --speed SPEED [--vehicle FILE] --json``.
+
+    Args:
+        speed_kmh: the operating speed (km/h) to check each conicity
+            against.
+        vehicle: a vehicle parameter TOML file (docs/vehicle.md); default
+            the design vehicle.
+
+    Returns:
+        A dict: ``speed_kmh``, ``vehicle``, ``search_max_kmh`` and
+        ``critical_speed_kmh``, a dict of arrays ``conicity`` (0.025 …
+        0.5), ``critical_speed_kmh`` (float64, NaN where stable up to
+        ``search_max_kmh``; null in the JSON) and ``stable_at_speed``
+        (bool).
+
+    Raises:
+        InputError: a speed out of range (``argument `--speed`: …``), a
+            malformed vehicle file.
+        FileError: the vehicle file cannot be read.
+        ComputationError: an eigenvalue search failed.
+
+    Example:
+        >>> import conicity
+        >>> s = conicity.stability(250)
+        >>> bool(s["critical_speed_kmh"]["stable_at_speed"][0])
+        True
+    """
+    return _conicity.stability(float(speed_kmh), None if vehicle is None else os.fspath(vehicle))

@@ -1,0 +1,162 @@
+//! `conicity._conicity`: the compiled part of the `conicity` Python
+//! package (docs/python.md). The public API, its docstrings and the
+//! argument normalisation (paths, mappings, arrays) are in
+//! `conicity/__init__.py`; the functions here take the normalised
+//! arguments, call the `conicity` crate with the GIL released for the long
+//! computations, and return dicts of numpy arrays. The tool's typed errors
+//! become `conicity.InputError`, `conicity.ComputationError` or
+//! `conicity.FileError` with the command line's one-line message
+//! ([`errors`]).
+
+mod convert;
+mod errors;
+mod simulate;
+
+use std::path::PathBuf;
+
+use conicity::cli::{GeometryArgs, StabilityArgs};
+use conicity::commands::geometry::{ByMethod, CurvePoint, GeometryJson};
+use conicity::geometry_report::GeometryCase;
+use models_rail::conicity::{DeltaRFunction, Method, nonlinearity_parameter, tan_gamma_e};
+use numpy::PyReadonlyArray1;
+use pyo3::prelude::*;
+
+use crate::convert::serialize_to_py;
+use crate::errors::{IntoPyResult, input_error};
+
+/// The contact geometry of a wheel and rail pair: the JSON object of
+/// `conicity geometry --json` as a dict.
+#[pyfunction]
+#[pyo3(signature = (wheel, rail, inclination, gauge, back_to_back))]
+fn geometry<'py>(
+    py: Python<'py>,
+    wheel: String,
+    rail: String,
+    inclination: f64,
+    gauge: f64,
+    back_to_back: f64,
+) -> PyResult<Bound<'py, PyAny>> {
+    let args = GeometryArgs {
+        wheel,
+        rail,
+        inclination,
+        gauge,
+        back_to_back,
+        delta_r: None,
+        json: true,
+        out: None,
+    };
+    let (_, json) = py
+        .detach(|| conicity::commands::geometry::compute(&args))
+        .or_raise(py)?;
+    serialize_to_py(py, &json)
+}
+
+/// The EN 15302 conicity function of a Δr table file: the JSON object of
+/// `conicity geometry --delta-r FILE --json` as a dict.
+#[pyfunction]
+fn conicity_function_file(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyAny>> {
+    let args = GeometryArgs {
+        wheel: "s1002".into(),
+        rail: "60e1".into(),
+        inclination: 40.0,
+        gauge: 1435.0,
+        back_to_back: 1360.0,
+        delta_r: Some(path),
+        json: true,
+        out: None,
+    };
+    let (_, json) = py
+        .detach(|| conicity::commands::geometry::compute(&args))
+        .or_raise(py)?;
+    serialize_to_py(py, &json)
+}
+
+/// The EN 15302 conicity function of a Δr table given as arrays (mm): the
+/// same document as [`conicity_function_file`] without `delta_r_file`,
+/// computed the same way (`GeometryCase::from_delta_r`, then tanγe at 3 mm
+/// and Np by each method).
+#[pyfunction]
+fn conicity_function_table<'py>(
+    py: Python<'py>,
+    y_mm: PyReadonlyArray1<'py, f64>,
+    delta_r_mm: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let y = y_mm
+        .as_slice()
+        .map_err(|e| input_error(py, format!("delta_r_table: field `y_mm`: {e}")))?
+        .to_vec();
+    let dr = delta_r_mm
+        .as_slice()
+        .map_err(|e| input_error(py, format!("delta_r_table: field `delta_r_mm`: {e}")))?
+        .to_vec();
+    let json = py
+        .detach(|| -> conicity::error::Result<GeometryJson> {
+            let table = DeltaRFunction::new(y, dr)?;
+            let case = GeometryCase::from_delta_r("Δr table", "delta_r", table)?;
+            let by_method = |f: &dyn Fn(Method) -> models_rail::Result<f64>| {
+                Ok::<_, models_rail::RailError>(ByMethod {
+                    harmonic: f(Method::Harmonic)?,
+                    kinematic: f(Method::Kinematic)?,
+                    regression: f(Method::Regression)?,
+                })
+            };
+            let dr = &case.delta_r;
+            let np = by_method(&|m| nonlinearity_parameter(dr, m))?;
+            let c = &case.curve;
+            Ok(GeometryJson {
+                label: case.label.clone(),
+                wheel: None,
+                rail: None,
+                inclination_n: None,
+                gauge_mm: None,
+                back_to_back_mm: None,
+                delta_r_file: None,
+                tan_gamma_e_3mm: by_method(&|m| tan_gamma_e(dr, m, 3.0))?,
+                np_per_mm: np.kinematic,
+                np_per_mm_by_method: np,
+                contact_jumps: None,
+                curve: (0..c.amplitude_mm.len())
+                    .map(|i| CurvePoint {
+                        amplitude_mm: c.amplitude_mm[i],
+                        harmonic: c.harmonic[i],
+                        kinematic: c.kinematic[i],
+                        regression: c.regression[i],
+                    })
+                    .collect(),
+            })
+        })
+        .or_raise(py)?;
+    serialize_to_py(py, &json)
+}
+
+/// The critical speed against conicity: the JSON object of
+/// `conicity stability --speed SPEED [--vehicle FILE] --json` as a dict.
+#[pyfunction]
+#[pyo3(signature = (speed_kmh, vehicle=None))]
+fn stability(
+    py: Python<'_>,
+    speed_kmh: f64,
+    vehicle: Option<PathBuf>,
+) -> PyResult<Bound<'_, PyAny>> {
+    let args = StabilityArgs {
+        speed: speed_kmh,
+        vehicle,
+        json: true,
+    };
+    let report = py
+        .detach(|| conicity::commands::stability::report(&args))
+        .or_raise(py)?;
+    serialize_to_py(py, &report)
+}
+
+/// The module.
+#[pymodule]
+fn _conicity(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(geometry, m)?)?;
+    m.add_function(wrap_pyfunction!(conicity_function_file, m)?)?;
+    m.add_function(wrap_pyfunction!(conicity_function_table, m)?)?;
+    m.add_function(wrap_pyfunction!(stability, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
+    Ok(())
+}
