@@ -20,6 +20,8 @@ line the command line prints after ``conicity: error: ``.
 
 from __future__ import annotations
 
+import json
+import math
 import os
 from collections.abc import Mapping
 from typing import Any, Dict, Iterator, List, Optional, Tuple, Union
@@ -49,6 +51,40 @@ PathLike = Union[str, "os.PathLike[str]"]
 
 Columns = Mapping[str, Any]
 """Named columns: a mapping of column name to a 1-D array-like of numbers."""
+
+
+def _is_number(v: object) -> bool:
+    return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
+
+
+def _is_scalar(v: object) -> bool:
+    return _is_number(v) or isinstance(v, bool)
+
+
+def _from_json(value: Any) -> Any:
+    """A parsed ``--json`` document with its lists as numpy arrays: numbers
+    (null: NaN, how the tool writes a value that is not a number) as a
+    float64 array, booleans as a bool array, a list of objects whose values
+    are all scalars (a table, like the ``curve`` of ``geometry --json``) as
+    a dict of column arrays in the first object's key order; dicts keep the
+    document's key order."""
+    if isinstance(value, dict):
+        return {k: _from_json(v) for k, v in value.items()}
+    if not isinstance(value, list):
+        return value
+    if all(_is_number(v) for v in value):
+        return np.array([math.nan if v is None else v for v in value], dtype=np.float64)
+    if all(isinstance(v, bool) for v in value):
+        return np.array(value, dtype=bool)
+    if value and all(isinstance(v, dict) for v in value):
+        keys = list(value[0])
+        if all(list(v) == keys and all(_is_scalar(x) for x in v.values()) for v in value):
+            return {k: _from_json([v[k] for v in value]) for k in keys}
+    return [_from_json(v) for v in value]
+
+
+def _document(text: str) -> Dict[str, Any]:
+    return _from_json(json.loads(text))
 
 
 def _is_path(value: object) -> bool:
@@ -144,8 +180,10 @@ def geometry(
                 "do not also give wheel, rail, inclination, gauge or back_to_back"
             )
         return conicity_function(delta_r)
-    return _conicity.geometry(
-        os.fspath(wheel), os.fspath(rail), float(inclination), float(gauge), float(back_to_back)
+    return _document(
+        _conicity.geometry(
+            os.fspath(wheel), os.fspath(rail), float(inclination), float(gauge), float(back_to_back)
+        )
     )
 
 
@@ -179,7 +217,7 @@ def conicity_function(delta_r_table: Union[PathLike, Columns]) -> Dict[str, Any]
         0.2
     """
     if _is_path(delta_r_table):
-        return _conicity.conicity_function_file(os.fspath(delta_r_table))
+        return _document(_conicity.conicity_function_file(os.fspath(delta_r_table)))
     if not _is_mapping(delta_r_table):
         raise InputError(
             "delta_r_table: expected a file path or a mapping with `y_mm` and "
@@ -194,7 +232,7 @@ def conicity_function(delta_r_table: Union[PathLike, Columns]) -> Dict[str, Any]
     for key in ("y_mm", "delta_r_mm"):
         if key not in columns:
             raise InputError(f"delta_r_table: missing key `{key}`")
-    return _conicity.conicity_function_table(columns["y_mm"], columns["delta_r_mm"])
+    return _document(_conicity.conicity_function_table(columns["y_mm"], columns["delta_r_mm"]))
 
 
 def simulate(
@@ -350,7 +388,7 @@ def estimate(
             f"config: expected a file path or a mapping, got {type(config).__name__}"
         )
     columns, summary, summary_json = _conicity.estimate(m, t, c)
-    return Estimates(columns, summary, summary_json)
+    return Estimates(columns, summary, None if summary_json is None else _document(summary_json))
 
 
 def stability(speed_kmh: float = 250.0, vehicle: Optional[PathLike] = None) -> Dict[str, Any]:
@@ -382,4 +420,6 @@ def stability(speed_kmh: float = 250.0, vehicle: Optional[PathLike] = None) -> D
         >>> bool(s["critical_speed_kmh"]["stable_at_speed"][0])
         True
     """
-    return _conicity.stability(float(speed_kmh), None if vehicle is None else os.fspath(vehicle))
+    return _document(
+        _conicity.stability(float(speed_kmh), None if vehicle is None else os.fspath(vehicle))
+    )

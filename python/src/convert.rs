@@ -1,95 +1,19 @@
 //! Conversions between Python objects and the tool's data: the JSON
-//! documents of `--json` as Python dicts with numpy arrays, Python dicts as
-//! TOML text, named columns as dicts of numpy arrays.
+//! documents of `--json` as text, Python dicts as TOML text, named columns
+//! as dicts of numpy arrays.
 
 use numpy::PyArray1;
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString};
-use serde_json::Value;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
 
 use crate::errors::input_error;
 
-/// A JSON document as Python objects: objects become dicts (in the
-/// document's key order), numbers int or float, null None; lists become
-/// numpy arrays where they can (see [`list_to_py`]).
-pub fn json_to_py<'py>(py: Python<'py>, value: &Value) -> PyResult<Bound<'py, PyAny>> {
-    Ok(match value {
-        Value::Null => py.None().into_bound(py),
-        Value::Bool(b) => PyBool::new(py, *b).to_owned().into_any(),
-        Value::Number(n) => match (n.as_i64(), n.as_u64()) {
-            (Some(i), _) => i.into_pyobject(py)?.into_any(),
-            (None, Some(u)) => u.into_pyobject(py)?.into_any(),
-            _ => PyFloat::new(py, n.as_f64().unwrap_or(f64::NAN)).into_any(),
-        },
-        Value::String(s) => PyString::new(py, s).into_any(),
-        Value::Array(items) => list_to_py(py, items)?,
-        Value::Object(map) => {
-            let d = PyDict::new(py);
-            for (k, v) in map {
-                d.set_item(k, json_to_py(py, v)?)?;
-            }
-            d.into_any()
-        }
-    })
-}
-
-fn is_number_or_null(v: &Value) -> bool {
-    v.is_number() || v.is_null()
-}
-
-fn is_scalar(v: &Value) -> bool {
-    is_number_or_null(v) || v.is_boolean()
-}
-
-/// A JSON list as Python: numbers (null: NaN, how serde_json writes a
-/// non-finite number) as a float64 array, booleans as a bool array, a list
-/// of objects whose values are all scalars (a table, like the `curve` of
-/// `geometry --json`) as a dict of column arrays in the first object's key
-/// order; anything else as a list.
-fn list_to_py<'py>(py: Python<'py>, items: &[Value]) -> PyResult<Bound<'py, PyAny>> {
-    if items.iter().all(is_number_or_null) {
-        let values: Vec<f64> = items
-            .iter()
-            .map(|v| v.as_f64().unwrap_or(f64::NAN))
-            .collect();
-        return Ok(PyArray1::from_vec(py, values).into_any());
-    }
-    if items.iter().all(Value::is_boolean) {
-        let values: Vec<bool> = items.iter().map(|v| v.as_bool() == Some(true)).collect();
-        return Ok(PyArray1::from_vec(py, values).into_any());
-    }
-    if let Some(Value::Object(first)) = items.first() {
-        let keys: Vec<&String> = first.keys().collect();
-        let tabular = items.iter().all(|item| {
-            item.as_object().is_some_and(|o| {
-                o.len() == keys.len() && keys.iter().all(|k| o.get(*k).is_some_and(is_scalar))
-            })
-        });
-        if tabular {
-            let d = PyDict::new(py);
-            for k in keys {
-                let column: Vec<Value> =
-                    items.iter().map(|item| item[k.as_str()].clone()).collect();
-                d.set_item(k, list_to_py(py, &column)?)?;
-            }
-            return Ok(d.into_any());
-        }
-    }
-    let list = PyList::empty(py);
-    for v in items {
-        list.append(json_to_py(py, v)?)?;
-    }
-    Ok(list.into_any())
-}
-
-/// A serialisable value (a `--json` document) as Python objects.
-pub fn serialize_to_py<'py>(
-    py: Python<'py>,
-    value: &impl serde::Serialize,
-) -> PyResult<Bound<'py, PyAny>> {
-    let json = serde_json::to_value(value)
-        .map_err(|e| input_error(py, format!("cannot represent the result: {e}")))?;
-    json_to_py(py, &json)
+/// A serialisable value (a `--json` document) as JSON text, which
+/// `conicity/__init__.py` parses (`json.loads` keeps the document's key
+/// order) and turns lists into numpy arrays.
+pub fn to_json(py: Python<'_>, value: &impl serde::Serialize) -> PyResult<String> {
+    serde_json::to_string(value)
+        .map_err(|e| input_error(py, format!("cannot represent the result: {e}")))
 }
 
 /// A Python mapping (str keys; values bool, int, float, str, os.PathLike,

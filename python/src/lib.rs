@@ -3,7 +3,8 @@
 //! argument normalisation (paths, mappings, arrays) are in
 //! `conicity/__init__.py`; the functions here take the normalised
 //! arguments, call the `conicity` crate with the GIL released for the long
-//! computations, and return dicts of numpy arrays. The tool's typed errors
+//! computations, and return dicts of numpy arrays or the `--json`
+//! documents as JSON text. The tool's typed errors
 //! become `conicity.InputError`, `conicity.ComputationError` or
 //! `conicity.FileError` with the command line's one-line message
 //! ([`errors`]).
@@ -21,11 +22,11 @@ use models_rail::conicity::{DeltaRFunction, Method, nonlinearity_parameter, tan_
 use numpy::PyReadonlyArray1;
 use pyo3::prelude::*;
 
-use crate::convert::serialize_to_py;
+use crate::convert::to_json;
 use crate::errors::{IntoPyResult, input_error};
 
 /// The contact geometry of a wheel and rail pair: the JSON object of
-/// `conicity geometry --json` as a dict.
+/// `conicity geometry --json`.
 #[pyfunction]
 #[pyo3(signature = (wheel, rail, inclination, gauge, back_to_back))]
 fn geometry<'py>(
@@ -35,7 +36,7 @@ fn geometry<'py>(
     inclination: f64,
     gauge: f64,
     back_to_back: f64,
-) -> PyResult<Bound<'py, PyAny>> {
+) -> PyResult<String> {
     let args = GeometryArgs {
         wheel,
         rail,
@@ -49,13 +50,13 @@ fn geometry<'py>(
     let (_, json) = py
         .detach(|| conicity::commands::geometry::compute(&args))
         .or_raise(py)?;
-    serialize_to_py(py, &json)
+    to_json(py, &json)
 }
 
 /// The EN 15302 conicity function of a Δr table file: the JSON object of
-/// `conicity geometry --delta-r FILE --json` as a dict.
+/// `conicity geometry --delta-r FILE --json`.
 #[pyfunction]
-fn conicity_function_file(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyAny>> {
+fn conicity_function_file(py: Python<'_>, path: PathBuf) -> PyResult<String> {
     let args = GeometryArgs {
         wheel: "s1002".into(),
         rail: "60e1".into(),
@@ -69,7 +70,7 @@ fn conicity_function_file(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, P
     let (_, json) = py
         .detach(|| conicity::commands::geometry::compute(&args))
         .or_raise(py)?;
-    serialize_to_py(py, &json)
+    to_json(py, &json)
 }
 
 /// The EN 15302 conicity function of a Δr table given as arrays (mm): the
@@ -81,7 +82,7 @@ fn conicity_function_table<'py>(
     py: Python<'py>,
     y_mm: PyReadonlyArray1<'py, f64>,
     delta_r_mm: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Bound<'py, PyAny>> {
+) -> PyResult<String> {
     let y = y_mm
         .as_slice()
         .map_err(|e| input_error(py, format!("delta_r_table: field `y_mm`: {e}")))?
@@ -127,18 +128,14 @@ fn conicity_function_table<'py>(
             })
         })
         .or_raise(py)?;
-    serialize_to_py(py, &json)
+    to_json(py, &json)
 }
 
 /// The critical speed against conicity: the JSON object of
-/// `conicity stability --speed SPEED [--vehicle FILE] --json` as a dict.
+/// `conicity stability --speed SPEED [--vehicle FILE] --json`.
 #[pyfunction]
 #[pyo3(signature = (speed_kmh, vehicle=None))]
-fn stability(
-    py: Python<'_>,
-    speed_kmh: f64,
-    vehicle: Option<PathBuf>,
-) -> PyResult<Bound<'_, PyAny>> {
+fn stability(py: Python<'_>, speed_kmh: f64, vehicle: Option<PathBuf>) -> PyResult<String> {
     let args = StabilityArgs {
         speed: speed_kmh,
         vehicle,
@@ -147,7 +144,7 @@ fn stability(
     let report = py
         .detach(|| conicity::commands::stability::report(&args))
         .or_raise(py)?;
-    serialize_to_py(py, &report)
+    to_json(py, &report)
 }
 
 /// The module.
