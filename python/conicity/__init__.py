@@ -352,13 +352,14 @@ def estimate(
     [--summary FILE.json]``. The GIL is released while the filter runs.
 
     Args:
-        measurements: the measurement CSV, or a mapping of its column names
+        measurements: the measurement file (CSV, or Parquet by the
+            ``.parquet`` extension, as the command), or a mapping of its column names
             to 1-D arrays (``time_s``, ``accel_wheelset1_mps2``,
             ``accel_wheelset2_mps2``, ``gyro_bogie_radps``,
             ``accel_bogie_mps2``, optionally ``distance_m``, ``speed_mps``;
             NaN in a sensor column is a missing sample, like an empty CSV
             field).
-        track_geometry: the track-geometry CSV or such a mapping
+        track_geometry: the track-geometry file or such a mapping
             (``distance_m``, ``alignment_m``, optionally
             ``curvature_per_m``, ``cant_rad``).
         config: the configuration TOML file, or a mapping with its keys
@@ -371,9 +372,9 @@ def estimate(
 
     Raises:
         InputError: bad input, with the command line's message: the file
-            (for a mapping: ``measurements`` or ``track_geometry``; a config
-            mapping: ``<config dict>``), the CSV line (row index + 2 for a
-            mapping) and the field.
+            (for a mapping: ``<measurements>`` or ``<track_geometry>``; a
+            config mapping: ``<config dict>``), the CSV line (row index + 2
+            for a mapping) and the field.
         FileError: a file cannot be read.
         ComputationError: a filter step failed (the line where).
     """

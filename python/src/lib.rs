@@ -11,6 +11,7 @@
 
 mod convert;
 mod errors;
+mod estimate;
 mod simulate;
 
 use std::path::PathBuf;
@@ -155,5 +156,6 @@ fn _conicity(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(conicity_function_table, m)?)?;
     m.add_function(wrap_pyfunction!(stability, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(estimate::estimate, m)?)?;
     Ok(())
 }
