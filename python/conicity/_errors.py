@@ -39,3 +39,8 @@ class FileError(ConicityError, OSError):
 
 
 __all__ = ["ConicityError", "InputError", "ComputationError", "FileError"]
+
+# Shown and pickled as conicity.InputError etc., where users import them.
+for _cls in (ConicityError, InputError, ComputationError, FileError):
+    _cls.__module__ = "conicity"
+del _cls

@@ -30,6 +30,8 @@ def test_exception_classes():
     assert issubclass(conicity.ComputationError, RuntimeError)
     assert issubclass(conicity.FileError, OSError)
     assert (conicity.InputError.exit_code, conicity.ComputationError.exit_code) == (2, 1)
+    assert repr(conicity.InputError("x")) == "InputError('x')"
+    assert conicity.InputError.__module__ == "conicity"
 
 
 def test_docstring_examples():
