@@ -7,7 +7,7 @@
 //! documents as JSON text. The tool's typed errors
 //! become `conicity.InputError`, `conicity.ComputationError` or
 //! `conicity.FileError` with the command line's one-line message
-//! ([`errors`]).
+//! (`src/errors.rs`).
 
 mod convert;
 mod errors;
