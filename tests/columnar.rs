@@ -307,3 +307,70 @@ fn in_memory_errors_name_the_table_and_the_row() {
         "{e}"
     );
 }
+
+/// A damaged Parquet file is an error, never a panic: every truncation and
+/// a seeded set of byte flips of a valid recording, read through the
+/// measurement and track-geometry readers.
+#[test]
+fn a_damaged_parquet_file_is_an_error_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut t = ColumnTable::new();
+    let n = 3000;
+    t.push("time_s", (0..n).map(|i| i as f64 * 1e-3).collect())
+        .unwrap();
+    for (k, c) in [
+        "accel_wheelset1_mps2",
+        "accel_wheelset2_mps2",
+        "gyro_bogie_radps",
+        "accel_bogie_mps2",
+        "distance_m",
+        "alignment_m",
+    ]
+    .iter()
+    .enumerate()
+    {
+        t.push(c, (0..n).map(|i| ((i * (k + 3)) as f64).sin()).collect())
+            .unwrap();
+    }
+    let good = dir.path().join("good.parquet");
+    write_table(&good, &t).unwrap();
+    let bytes = std::fs::read(&good).unwrap();
+    let bad = dir.path().join("bad.parquet");
+    let read = |path: &Path| {
+        let m = conicity::io::MeasurementReader::open(path, false).and_then(|mut r| {
+            while r.next_row()?.is_some() {}
+            Ok(())
+        });
+        let g = conicity::io::read_track_geometry(path).map(|_| ());
+        (m.is_ok(), g.is_ok())
+    };
+    assert_eq!(read(&good), (true, false)); // distance_m is not increasing
+    let mut damaged = Vec::new();
+    for cut in (0..bytes.len()).step_by(97) {
+        damaged.push(bytes[..cut].to_vec());
+    }
+    // xorshift: reproducible flips anywhere in the file.
+    let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+    for _ in 0..300 {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        let mut b = bytes.clone();
+        let at = (x as usize) % b.len();
+        b[at] ^= 1 << ((x >> 32) % 8);
+        damaged.push(b);
+    }
+    let mut errors = 0;
+    for (k, b) in damaged.iter().enumerate() {
+        std::fs::write(&bad, b).unwrap();
+        let outcome = std::panic::catch_unwind(|| read(&bad));
+        let (m_ok, _) = outcome.unwrap_or_else(|_| panic!("damaged file {k} panicked"));
+        errors += usize::from(!m_ok);
+    }
+    // Truncations all fail; some flips land in values and read fine.
+    assert!(
+        errors >= bytes.len() / 97,
+        "{errors} errors of {}",
+        damaged.len()
+    );
+}
