@@ -11,11 +11,15 @@ out (docs/python.md):
 - :func:`estimate`: the conicity estimator on a recording
   (``conicity estimate``), returning :class:`Estimates`;
 - :func:`stability`: the critical speed against conicity
-  (``conicity stability --json``).
+  (``conicity stability --json``);
+- :func:`read_manifest` and :func:`estimate_recording`: a fleet's manifest
+  and the per-recording function ``conicity fleet`` maps over it, for a
+  distributed engine (Dask, Ray, Spark; docs/fleet.md).
 
 Errors are :class:`ConicityError` (:class:`InputError`,
 :class:`ComputationError`, :class:`FileError`) whose message is exactly the
-line the command line prints after ``conicity: error: ``.
+line the command line prints after ``conicity: error: ``. The notes and
+warnings the command prints on stderr are issued as :class:`ConicityWarning`.
 """
 
 from __future__ import annotations
@@ -23,25 +27,31 @@ from __future__ import annotations
 import json
 import math
 import os
+import warnings
 from collections.abc import Mapping
 from typing import Any, Dict, Iterator, List, Optional, Tuple, Union
 
 import numpy as np
 
 from . import _conicity
-from ._errors import ComputationError, ConicityError, FileError, InputError
+from ._errors import ComputationError, ConicityError, ConicityWarning, FileError, InputError
 
 __all__ = [
     "ConicityError",
     "InputError",
     "ComputationError",
     "FileError",
+    "ConicityWarning",
     "Estimates",
     "geometry",
     "conicity_function",
     "simulate",
     "estimate",
     "stability",
+    "read_manifest",
+    "estimate_recording",
+    "TREND_COLUMNS",
+    "MANIFEST_COLUMNS",
 ]
 
 __version__ = "0.1.0"
@@ -299,6 +309,10 @@ class Estimates(Mapping):
             writes (per wheelset tanγe(3 mm), Np, the conicity function and
             Δr with their standard deviations) as a dict with float64
             arrays, or None.
+        messages: the lines ``conicity estimate`` prints on stderr before
+            its summary (the track record's offset found, a speed warning),
+            in order; :func:`estimate` also issued each as a
+            :class:`ConicityWarning`.
     """
 
     def __init__(
@@ -306,6 +320,7 @@ class Estimates(Mapping):
         columns: List[Tuple[str, np.ndarray]],
         summary: Dict[str, Any],
         summary_json: Optional[Dict[str, Any]],
+        messages: Optional[List[str]] = None,
     ) -> None:
         self._columns: Dict[str, np.ndarray] = {}
         for name, values in columns:
@@ -313,6 +328,7 @@ class Estimates(Mapping):
             self._columns[name] = values
         self.summary = summary
         self.summary_json = summary_json
+        self.messages: List[str] = list(messages or [])
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self._columns[name]
@@ -368,7 +384,14 @@ def estimate(
     Returns:
         :class:`Estimates`: ``keys()`` are the estimates CSV's columns, in
         order; ``.summary`` and ``.summary_json`` the run's summaries;
+        ``.messages`` the notes the command prints on stderr;
         ``.to_arrow()`` a ``pyarrow.Table``.
+
+    Warns:
+        ConicityWarning: each of those notes (``estimate: the track record
+            is offset by …``, ``estimate: warning: the recording's speed
+            ranges over …``), with the command's text; silence them with
+            ``warnings.simplefilter("ignore", conicity.ConicityWarning)``.
 
     Raises:
         InputError: bad input, with the command line's message: the file
@@ -388,8 +411,12 @@ def estimate(
         raise InputError(
             f"config: expected a file path or a mapping, got {type(config).__name__}"
         )
-    columns, summary, summary_json = _conicity.estimate(m, t, c)
-    return Estimates(columns, summary, None if summary_json is None else _document(summary_json))
+    columns, summary, summary_json, messages = _conicity.estimate(m, t, c)
+    for message in messages:
+        warnings.warn(message, ConicityWarning, stacklevel=2)
+    return Estimates(
+        columns, summary, None if summary_json is None else _document(summary_json), messages
+    )
 
 
 def stability(speed_kmh: float = 250.0, vehicle: Optional[PathLike] = None) -> Dict[str, Any]:
@@ -424,3 +451,77 @@ def stability(speed_kmh: float = 250.0, vehicle: Optional[PathLike] = None) -> D
     return _document(
         _conicity.stability(float(speed_kmh), None if vehicle is None else os.fspath(vehicle))
     )
+
+
+MANIFEST_COLUMNS: Tuple[str, ...] = tuple(_conicity.MANIFEST_COLUMNS)
+"""The columns of a fleet manifest, the keys of a :func:`read_manifest` row
+(which also has ``line``)."""
+
+TREND_COLUMNS: Tuple[str, ...] = tuple(_conicity.TREND_COLUMNS)
+"""The columns of the fleet's trend table (``trend.csv`` of ``conicity
+fleet``), the keys of an :func:`estimate_recording` row, in order."""
+
+
+def read_manifest(path: PathLike) -> List[Dict[str, Any]]:
+    """Reads and checks a fleet manifest, as ``conicity fleet`` does.
+
+    Args:
+        path: the manifest, a CSV or Parquet table (by the extension) with
+            the columns ``recording, track_geometry, vehicle, bogie, date,
+            config`` (docs/fleet.md); its paths are relative to its folder.
+
+    Returns:
+        One dict per recording, in the manifest's order: the six columns
+        as ``str`` (``track_geometry`` and ``config`` may be ``""``), then
+        ``line``, the manifest line (``int``; a Parquet row counts as the
+        CSV line it would be on). Each dict is what
+        :func:`estimate_recording` takes.
+
+    Raises:
+        InputError: a missing column, an empty recording, vehicle or bogie,
+            a date that is not ``YYYY-MM-DD``, a recording listed twice, no
+            rows (the file, line and column).
+        FileError: the manifest cannot be read.
+    """
+    return _conicity.read_manifest(os.fspath(path))
+
+
+def estimate_recording(row: Mapping[str, Any], base: PathLike) -> List[Dict[str, Any]]:
+    """One recording of a fleet estimated into its two trend rows: the very
+    function ``conicity fleet`` maps over the manifest
+    (``conicity::fleet::estimate_recording``), for a distributed engine to
+    map over the rows of :func:`read_manifest` (docs/fleet.md, "Beyond one
+    machine"). The GIL is released while it runs; it runs on a thread of its
+    own with the stack ``conicity fleet`` gives its workers.
+
+    Args:
+        row: a manifest row: a mapping with the ``str`` keys of
+            :data:`MANIFEST_COLUMNS` (``track_geometry`` and ``config`` may
+            be ``""`` or ``None``: none, the defaults) and optionally
+            ``line`` (``int``); other keys are ignored.
+        base: the folder the row's paths are relative to: the manifest's
+            folder (an absolute path, when the workers run elsewhere).
+
+    Returns:
+        Two dicts (wheelset 1, leading, then 2, trailing) with the keys of
+        :data:`TREND_COLUMNS` in order: ``vehicle``, ``bogie``, ``date``,
+        ``recording`` (``str``, from the row), ``wheelset`` (``int``),
+        ``conicity``, ``conicity_std``, ``np_per_mm``, ``converged_s``,
+        ``nis_flagged_fraction`` (``float``, or ``None`` where
+        ``trend.csv`` has an empty field) and ``error`` (``None``, or why
+        the recording failed). The values are exactly those of
+        ``conicity fleet``'s trend table.
+
+    Raises:
+        InputError: a row that is not a manifest row: not a mapping, a
+            missing key, a value that is not a ``str``, an empty
+            recording, vehicle or bogie, a date that is not
+            ``YYYY-MM-DD``. A recording that cannot be estimated (a missing
+            file, a bad value, a filter that fails) does not raise: its
+            rows carry the message in ``error`` and no values.
+    """
+    if isinstance(row, Mapping) and not isinstance(row, dict):
+        row = dict(row)
+    if not _is_path(base):
+        raise InputError(f"base: expected a folder path, got {type(base).__name__}")
+    return _conicity.estimate_recording(row, os.fspath(base))

@@ -38,9 +38,15 @@ class FileError(ConicityError, OSError):
     exit_code = 2
 
 
-__all__ = ["ConicityError", "InputError", "ComputationError", "FileError"]
+class ConicityWarning(UserWarning):
+    """A note or warning of the tool that is not an error: what the command
+    line prints on stderr before its summary (the track record's offset
+    found, a recording whose speed strays from the configured one)."""
+
+
+__all__ = ["ConicityError", "InputError", "ComputationError", "FileError", "ConicityWarning"]
 
 # Shown and pickled as conicity.InputError etc., where users import them.
-for _cls in (ConicityError, InputError, ComputationError, FileError):
+for _cls in (ConicityError, InputError, ComputationError, FileError, ConicityWarning):
     _cls.__module__ = "conicity"
 del _cls

@@ -42,6 +42,12 @@ pub fn input_error(py: Python<'_>, message: impl Into<String>) -> PyErr {
     raise(py, "InputError", message.into())
 }
 
+/// A `conicity.ComputationError` with `message`, for a run the bindings
+/// could not complete (a thread that could not be started).
+pub fn computation_error(py: Python<'_>, message: impl Into<String>) -> PyErr {
+    raise(py, "ComputationError", message.into())
+}
+
 fn raise(py: Python<'_>, class: &str, message: String) -> PyErr {
     let built = py
         .import(ERRORS_MODULE)

@@ -84,9 +84,11 @@ fn summary_to_py<'py>(py: Python<'py>, s: &EstimateSummary) -> PyResult<Bound<'p
     Ok(d)
 }
 
-/// Runs the estimator: returns `(columns, summary, summary_json)` with
-/// `columns` a list of `(name, float64 array)` in the estimates CSV's
-/// order.
+/// Runs the estimator: returns `(columns, summary, summary_json,
+/// messages)` with `columns` a list of `(name, float64 array)` in the
+/// estimates CSV's order and `messages` the lines the command prints on
+/// stderr before its summary (the track record's offset, speed warnings),
+/// which `conicity/__init__.py` issues as warnings.
 #[pyfunction]
 #[pyo3(signature = (measurements, track_geometry=None, config=None))]
 pub fn estimate<'py>(
@@ -120,5 +122,14 @@ pub fn estimate<'py>(
         Some(s) => to_json(py, s)?.into_pyobject(py)?.into_any(),
         None => py.None().into_bound(py),
     };
-    PyTuple::new(py, [columns.into_any(), summary.into_any(), summary_json])
+    let messages = PyList::new(py, &result.messages)?;
+    PyTuple::new(
+        py,
+        [
+            columns.into_any(),
+            summary.into_any(),
+            summary_json,
+            messages.into_any(),
+        ],
+    )
 }

@@ -12,6 +12,7 @@
 mod convert;
 mod errors;
 mod estimate;
+mod fleet;
 mod simulate;
 
 use std::path::PathBuf;
@@ -157,5 +158,9 @@ fn _conicity(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(stability, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(estimate::estimate, m)?)?;
+    m.add_function(wrap_pyfunction!(fleet::read_manifest, m)?)?;
+    m.add_function(wrap_pyfunction!(fleet::estimate_recording, m)?)?;
+    m.add("TREND_COLUMNS", fleet::TREND_COLUMNS.to_vec())?;
+    m.add("MANIFEST_COLUMNS", fleet::MANIFEST_COLUMNS.to_vec())?;
     Ok(())
 }
