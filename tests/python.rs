@@ -3,9 +3,10 @@
 //!
 //! The test makes a virtual environment under `target/tmp/python-venv`
 //! (kept and reused while `python/requirements-test.txt` is unchanged),
-//! installs the pinned maturin, pytest, numpy and pyarrow from PyPI into it,
-//! builds the extension once with `maturin build --release` (in
-//! `python/target`, incremental across runs), installs the wheel and runs
+//! installs the pinned maturin, pytest, numpy, pyarrow and
+//! dask[distributed] from PyPI into it, builds the extension once with
+//! `maturin build --release` (in `python/target`, incremental across
+//! runs), installs the wheel and runs
 //! pytest on `python/tests` with the `conicity` binary of this build in
 //! `CARGO_BIN_EXE_conicity`: the bindings are compared with the command
 //! line. It fails, printing pytest's output, if any Python test fails, and
@@ -161,6 +162,7 @@ fn python_package_tests_pass() {
         .current_dir(tmp)
         .env("CARGO_BIN_EXE_conicity", env!("CARGO_BIN_EXE_conicity"))
         .env("CONICITY_REQUIRE_PYARROW", "1")
+        .env("CONICITY_REQUIRE_DASK", "1")
         .output()
         .expect("cannot run pytest");
     let text = show(&output);
