@@ -88,6 +88,11 @@ impl Date {
         })
     }
 
+    /// Days since 1970-01-01 (negative before).
+    pub fn days_since_epoch(self) -> i64 {
+        self.days
+    }
+
     /// The date `n` days later.
     pub fn plus_days(self, n: i64) -> Date {
         Date {

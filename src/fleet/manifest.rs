@@ -65,11 +65,12 @@ impl ManifestRow {
 }
 
 /// Days since 1970-01-01 of an ISO date `YYYY-MM-DD` (proleptic
-/// Gregorian; H. Hinnant's `days_from_civil`).
+/// Gregorian; [`crate::fleet_spec::Date`], which the simulated fleet's
+/// dates use too).
 ///
 /// # Errors
 /// A message for text that is not such a date (month 1–12, a day that
-/// exists in that month).
+/// exists in that month, a four-digit year from 1000).
 ///
 /// ```
 /// use conicity::fleet::days_from_iso_date;
@@ -79,45 +80,9 @@ impl ManifestRow {
 /// assert!(days_from_iso_date("2026-1-5").is_err());
 /// ```
 pub fn days_from_iso_date(text: &str) -> std::result::Result<i64, String> {
-    let bad = || format!("`{text}` is not a date YYYY-MM-DD");
-    let b = text.as_bytes();
-    if b.len() != 10 || b[4] != b'-' || b[7] != b'-' {
-        return Err(bad());
-    }
-    let num = |r: std::ops::Range<usize>| -> std::result::Result<i64, String> {
-        let s = &text[r];
-        if s.bytes().all(|c| c.is_ascii_digit()) {
-            s.parse().map_err(|_| bad())
-        } else {
-            Err(bad())
-        }
-    };
-    let (y, m, d) = (num(0..4)?, num(5..7)?, num(8..10)?);
-    let leap = (y % 4 == 0 && y % 100 != 0) || y % 400 == 0;
-    let month_days = [
-        31,
-        if leap { 29 } else { 28 },
-        31,
-        30,
-        31,
-        30,
-        31,
-        31,
-        30,
-        31,
-        30,
-        31,
-    ];
-    if !(1..=12).contains(&m) || d < 1 || d > month_days[(m - 1) as usize] {
-        return Err(bad());
-    }
-    let y = if m <= 2 { y - 1 } else { y };
-    let era = y.div_euclid(400);
-    let yoe = y - era * 400;
-    let mp = (m + 9) % 12;
-    let doy = (153 * mp + 2) / 5 + d - 1;
-    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
-    Ok(era * 146_097 + doe - 719_468)
+    crate::fleet_spec::Date::parse(text)
+        .map(crate::fleet_spec::Date::days_since_epoch)
+        .map_err(|_| format!("`{text}` is not a date YYYY-MM-DD"))
 }
 
 /// Reads and checks a manifest.
