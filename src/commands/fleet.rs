@@ -81,14 +81,7 @@ pub fn fleet(manifest: &Path, out: &Path, threads: Option<usize>) -> Result<Flee
     let pool = pool
         .build()
         .map_err(|e| super::usage("--threads", e.to_string()))?;
-    let bar = indicatif::ProgressBar::new(todo.len() as u64).with_style(
-        indicatif::ProgressStyle::with_template(
-            "{prefix} [{bar:40}] {pos}/{len} recordings, {elapsed} (eta {eta})",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-        .progress_chars("=> "),
-    );
-    bar.set_prefix("fleet");
+    let bar = super::progress_bar(todo.len() as u64, "recordings");
     let failed = AtomicUsize::new(0);
     let saved: Vec<Result<()>> = pool.install(|| {
         todo.par_iter()

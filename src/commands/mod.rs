@@ -106,6 +106,25 @@ pub(crate) fn emit(text: &str) -> Result<()> {
     }
 }
 
+/// A progress bar on stderr over `total` items called `unit` (hidden when
+/// stderr is not a terminal, so logs and pipes get no control codes); a
+/// message set on it shows after the ETA.
+pub(crate) fn progress_bar(total: u64, unit: &str) -> indicatif::ProgressBar {
+    use std::io::IsTerminal as _;
+    let target = if std::io::stderr().is_terminal() {
+        indicatif::ProgressDrawTarget::stderr()
+    } else {
+        indicatif::ProgressDrawTarget::hidden()
+    };
+    let bar = indicatif::ProgressBar::with_draw_target(Some(total), target);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(&format!(
+        "{{elapsed_precise}} [{{bar:40}}] {{pos}}/{{len}} {unit}, ETA {{eta}} {{msg}}"
+    )) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar
+}
+
 /// A usage error for `argument`.
 pub(crate) fn usage(argument: &str, message: impl Into<String>) -> ToolError {
     ToolError::Usage {

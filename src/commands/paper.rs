@@ -5,11 +5,9 @@
 //! per-configuration time series (seed 1), `summary.json`, `summary.md`,
 //! the summary table on the terminal and the paper's Figs. 6–10.
 
-use std::io::IsTerminal;
 use std::sync::Mutex;
 use std::time::Instant;
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use models_rail::conicity::ConicityFunction;
 use models_rail::estimator::paper::{PaperPlan, PlanOptions, RunSummary, paper_plan, tuning_of};
 use models_rail::estimator::{
@@ -141,21 +139,6 @@ pub fn run(args: &PaperArgs) -> Result<()> {
     Ok(())
 }
 
-fn progress_bar(total: u64) -> ProgressBar {
-    let target = if std::io::stderr().is_terminal() {
-        ProgressDrawTarget::stderr()
-    } else {
-        ProgressDrawTarget::hidden()
-    };
-    let bar = ProgressBar::with_draw_target(Some(total), target);
-    if let Ok(style) = ProgressStyle::with_template(
-        "{elapsed_precise} [{bar:40}] {pos}/{len} runs, ETA {eta} {msg}",
-    ) {
-        bar.set_style(style.progress_chars("=> "));
-    }
-    bar
-}
-
 /// Simulates every (scenario, seed) once and runs every configuration of
 /// that scenario on it, in parallel.
 fn run_plan(plan: &PaperPlan, nominal: &[Option<(ConicityFunction, f64)>]) -> Vec<RunResult> {
@@ -172,7 +155,7 @@ fn run_plan(plan: &PaperPlan, nominal: &[Option<(ConicityFunction, f64)>]) -> Ve
         .iter()
         .map(|&(si, _)| configs_of(si).len() as u64)
         .sum();
-    let bar = progress_bar(total);
+    let bar = super::progress_bar(total, "runs");
     let results = Mutex::new(Vec::new());
     units.par_iter().for_each(|&(si, seed)| {
         let (name, base) = &plan.scenarios[si];
@@ -232,7 +215,7 @@ fn run_service_study(cases: &[ServiceCase], seeds: &[u64], duration_s: f64) -> V
         .iter()
         .flat_map(|&c| seeds.iter().map(move |&s| (c, s)))
         .collect();
-    let bar = progress_bar(units.len() as u64);
+    let bar = super::progress_bar(units.len() as u64, "runs");
     let config = EstimatorConfig::default();
     let mut runs: Vec<ServiceRun> = units
         .par_iter()

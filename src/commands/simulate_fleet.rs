@@ -27,11 +27,10 @@
 //! from a counter-based hash of (seed, vehicle, bogie, wheelset or day), not
 //! from the order in which the threads finish.
 
-use std::io::{IsTerminal as _, Write as _};
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use models_rail::RailError;
 use models_rail::contact::{ContactTable, TrackAssembly};
 use models_rail::profile::{MeasuredProfile, PointListOptions, ProfileSource};
@@ -43,19 +42,10 @@ use rayon::prelude::*;
 
 use crate::cli::SimulateFleetArgs;
 use crate::error::{Result, ToolError};
+use crate::fleet::MANIFEST_COLUMNS;
 use crate::fleet_spec::{BaseScenario, Date, FleetSpec, MAX_DEPTH_MM, WearTarget};
 use crate::hollow_wear::{HollowShape, HollowWornS1002};
 use crate::io::{AtomicFile, write_atomic};
-
-/// Columns of `manifest.csv` (read by `conicity fleet`).
-pub const MANIFEST_COLUMNS: [&str; 6] = [
-    "recording",
-    "track_geometry",
-    "vehicle",
-    "bogie",
-    "date",
-    "config",
-];
 
 /// Columns of the fleet's `truth.csv`: one row per recording and wheelset
 /// (1 leading, 2 trailing, as the simulator's `tan_gamma_e_3mm_true_1/2`).
@@ -105,7 +95,7 @@ pub fn run(args: &SimulateFleetArgs) -> Result<()> {
         std::fs::create_dir_all(&d).map_err(|e| ToolError::io(&d, e))?;
     }
     let started = std::time::Instant::now();
-    let bar = progress_bar(plan.len() as u64);
+    let bar = super::progress_bar(plan.len() as u64, "recordings");
     let results: Vec<Result<[f64; 2]>> = plan
         .par_iter()
         .map(|rec| {
@@ -188,21 +178,6 @@ fn csv_line(fields: &[String]) -> String {
         })
         .collect();
     format!("{}\n", quoted.join(","))
-}
-
-fn progress_bar(total: u64) -> ProgressBar {
-    let target = if std::io::stderr().is_terminal() {
-        ProgressDrawTarget::stderr()
-    } else {
-        ProgressDrawTarget::hidden()
-    };
-    let bar = ProgressBar::with_draw_target(Some(total), target);
-    if let Ok(style) = ProgressStyle::with_template(
-        "{elapsed_precise} [{bar:40}] {pos}/{len} recordings, ETA {eta}",
-    ) {
-        bar.set_style(style.progress_chars("=> "));
-    }
-    bar
 }
 
 /// The base scenario: its text as a TOML table (each recording's scenario
