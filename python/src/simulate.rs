@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use conicity::error::{Result, ToolError};
 use models_rail::simulator::{
     MEASUREMENT_COLUMNS, MeasurementCsvWriter, Sample, Scenario, Simulator, TRACK_GEOMETRY_COLUMNS,
-    TruthCsvWriter, VEHICLE_TRUTH_FILE, truth_columns, vehicle_truth_toml,
+    TruthCsvWriter, VEHICLE_TRUTH_FILE, truth_columns, truth_row, vehicle_truth_toml,
     write_track_geometry_csv,
 };
 use pyo3::prelude::*;
@@ -45,29 +45,6 @@ impl Columns {
 fn measurement_row(s: &Sample) -> [f64; 7] {
     let m = s.measurement.to_array();
     [s.time_s, m[0], m[1], m[2], m[3], s.distance_m, s.speed_mps]
-}
-
-/// The truth row of a sample, in [`truth_columns`] order (as
-/// `TruthCsvWriter::write`).
-fn truth_row(s: &Sample) -> Vec<f64> {
-    let t = &s.truth;
-    let mut row = Vec::with_capacity(32);
-    row.extend([
-        s.time_s,
-        s.distance_m,
-        t.curvature_per_m,
-        t.cant_rad,
-        t.conicity_true[0],
-        t.conicity_true[1],
-        t.alignment_m[0],
-        t.alignment_m[1],
-    ]);
-    row.extend(t.state);
-    row.extend(t.amplitude_m);
-    row.extend(t.secant_conicity);
-    row.extend(t.tan_gamma_e_3mm_true);
-    row.push(s.speed_mps);
-    row
 }
 
 /// The three tables of a run.

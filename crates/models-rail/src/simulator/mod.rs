@@ -36,8 +36,8 @@ pub mod speed;
 pub use output::{
     MEASUREMENT_COLUMNS, MeasurementCsvWriter, SimulationFiles, TRACK_GEOMETRY_COLUMNS,
     TRUTH_CONTACT_COLUMNS, TRUTH_EXTRA_COLUMNS, TRUTH_LEADING_COLUMNS, TRUTH_SPEED_COLUMNS,
-    TruthCsvWriter, VEHICLE_TRUTH_FILE, simulate_to_dir, truth_columns, vehicle_truth_toml,
-    write_track_geometry_csv,
+    TruthCsvWriter, VEHICLE_TRUTH_FILE, simulate_to_dir, truth_columns, truth_row,
+    vehicle_truth_toml, write_track_geometry_csv,
 };
 pub use run::{Measurement, Sample, Simulator, Truth};
 pub use scenario::{

@@ -15,6 +15,29 @@ use crate::track::RecordedGeometryRow;
 use crate::vehicle::{State, VehicleDraw};
 use crate::{RailError, Result};
 
+/// The truth values of a sample, in [`truth_columns`] order: one row of
+/// the truth CSV ([`TruthCsvWriter::write`]).
+pub fn truth_row(s: &Sample) -> Vec<f64> {
+    let t = &s.truth;
+    let mut row = Vec::with_capacity(32);
+    row.extend([
+        s.time_s,
+        s.distance_m,
+        t.curvature_per_m,
+        t.cant_rad,
+        t.conicity_true[0],
+        t.conicity_true[1],
+        t.alignment_m[0],
+        t.alignment_m[1],
+    ]);
+    row.extend(t.state);
+    row.extend(t.amplitude_m);
+    row.extend(t.secant_conicity);
+    row.extend(t.tan_gamma_e_3mm_true);
+    row.push(s.speed_mps);
+    row
+}
+
 /// Columns of the measurement CSV: the DESIGN.md §8 contract, then
 /// `distance_m` (bogie centre) so the file can be used with a track record,
 /// then `speed_mps` (the bogie's speed at the sample, constant unless the
@@ -192,24 +215,7 @@ impl<W: Write> TruthCsvWriter<W> {
     /// # Errors
     /// [`RailError::Io`] on write failure.
     pub fn write(&mut self, s: &Sample) -> Result<()> {
-        let t = &s.truth;
-        let mut row = Vec::with_capacity(31);
-        row.extend([
-            s.time_s,
-            s.distance_m,
-            t.curvature_per_m,
-            t.cant_rad,
-            t.conicity_true[0],
-            t.conicity_true[1],
-            t.alignment_m[0],
-            t.alignment_m[1],
-        ]);
-        row.extend(t.state);
-        row.extend(t.amplitude_m);
-        row.extend(t.secant_conicity);
-        row.extend(t.tan_gamma_e_3mm_true);
-        row.push(s.speed_mps);
-        write_row(&mut self.w, &row, "truth")
+        write_row(&mut self.w, &truth_row(s), "truth")
     }
 
     /// Flushes the writer.
