@@ -7,7 +7,7 @@
 //! bincode-like binary formats do; with `serde_json` enable its
 //! `float_roundtrip` feature (its default parser may be off by one ulp).
 
-use faer::{Mat, MatRef};
+use faer::{Mat, MatMut, MatRef};
 use serde::{Deserialize, Serialize};
 
 use crate::diagnostics::NisMonitor;
@@ -44,6 +44,11 @@ impl<T: Scalar> MatrixData<T> {
 
     /// Writes the entries into `dst`, checking the shape against it.
     pub(crate) fn write_into(&self, what: &'static str, dst: &mut Mat<T>) -> Result<()> {
+        self.write_view(what, dst.as_mut())
+    }
+
+    /// Writes the entries into the view `dst`, checking the shape against it.
+    pub(crate) fn write_view(&self, what: &'static str, mut dst: MatMut<'_, T>) -> Result<()> {
         crate::error::check_dim(what, dst.nrows(), self.nrows)?;
         crate::error::check_dim(what, dst.ncols(), self.ncols)?;
         crate::error::check_dim(what, self.nrows * self.ncols, self.data.len())?;

@@ -1,8 +1,10 @@
-//! The extended Kalman filter.
+//! The extended Kalman filter, written once for both backends
+//! ([`Dynamic`] and [`Fixed`]).
 
 use faer::{Mat, MatRef};
 
-use crate::adaptive::{self, NoiseAdaptation};
+use crate::adaptive::NoiseAdaptation;
+use crate::backend::{Backend, Dynamic, Fixed, MatrixStorage, VectorStorage};
 use crate::bounds::Bounds;
 use crate::checkpoint::{self, EkfCheckpoint, MatrixData};
 use crate::covariance::{CovarianceRepair, CovarianceUpdate, RepairWorkspace};
@@ -10,6 +12,7 @@ use crate::diagnostics::{NisMonitor, NisWindowConfig, StepReport};
 use crate::error::{check_dim, check_finite};
 use crate::linalg;
 use crate::model::{MeasurementJacobian, ProcessJacobian};
+use crate::small::{Fused256, Fused512, Madd, Plain, SimdLevel, check_level};
 use crate::update::{self, UpdateStats, UpdateWorkspace};
 use crate::{KalmanError, Result, Scalar};
 
@@ -95,49 +98,115 @@ impl<T: Scalar> EkfConfig<T> {
     }
 }
 
-/// Buffers of the EKF step, allocated once in [`Ekf::new`].
+/// Buffers of the EKF step, allocated once when the filter is built.
 #[derive(Debug)]
-struct Workspace<T> {
-    x_prior: Vec<T>,
-    p_prior: Mat<T>,
-    x_post: Vec<T>,
-    p_post: Mat<T>,
-    f: Mat<T>,
-    fp: Mat<T>,
-    h: Mat<T>,
-    yhat: Vec<T>,
-    innovation: Vec<T>,
-    residual: Vec<T>,
-    s_full: Mat<T>,
-    r_tmp: Mat<T>,
-    r_hph: Mat<T>,
-    upd: UpdateWorkspace<T>,
+struct Workspace<T: Scalar, B: Backend<T>> {
+    x_prior: B::StateVec,
+    p_prior: B::StateMat,
+    x_post: B::StateVec,
+    p_post: B::StateMat,
+    f: B::StateMat,
+    fp: B::StateMat,
+    h: B::MeasJac,
+    yhat: B::MeasVec,
+    innovation: B::MeasVec,
+    residual: B::MeasVec,
+    s_full: B::MeasMat,
+    upd: B::Update,
 }
 
-impl<T: Scalar> Workspace<T> {
+impl<T: Scalar, B: Backend<T>> Workspace<T, B> {
     fn new(n: usize, m: usize) -> Self {
+        let zero = T::zero();
         Self {
-            x_prior: vec![T::zero(); n],
-            p_prior: Mat::zeros(n, n),
-            x_post: vec![T::zero(); n],
-            p_post: Mat::zeros(n, n),
-            f: Mat::zeros(n, n),
-            fp: Mat::zeros(n, n),
-            h: Mat::zeros(m, n),
-            yhat: vec![T::zero(); m],
-            innovation: vec![T::nan(); m],
-            residual: vec![T::zero(); m],
-            s_full: Mat::from_fn(m, m, |_, _| T::nan()),
-            r_tmp: Mat::zeros(n, m),
-            r_hph: Mat::zeros(m, m),
-            upd: UpdateWorkspace::new(n, m),
+            x_prior: VectorStorage::filled(n, zero),
+            p_prior: MatrixStorage::filled(n, n, zero),
+            x_post: VectorStorage::filled(n, zero),
+            p_post: MatrixStorage::filled(n, n, zero),
+            f: MatrixStorage::filled(n, n, zero),
+            fp: MatrixStorage::filled(n, n, zero),
+            h: MatrixStorage::filled(m, n, zero),
+            yhat: VectorStorage::filled(m, zero),
+            innovation: VectorStorage::filled(m, T::nan()),
+            residual: VectorStorage::filled(m, zero),
+            s_full: MatrixStorage::filled(m, m, T::nan()),
+            upd: B::new_update(n, m),
         }
     }
 }
 
-/// The extended Kalman filter: a configuration, the current estimate and a
-/// preallocated workspace. [`predict`](Ekf::predict), [`update`](Ekf::update)
-/// and [`step`](Ekf::step) allocate nothing.
+/// What one dispatched call does.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Op {
+    Predict,
+    Update,
+    Step,
+}
+
+/// The general extended Kalman filter, with its sizes known at run time
+/// (faer matrices and kernels): [`ExtendedKalmanFilter`] on the
+/// [`Dynamic`] backend.
+pub type Ekf<T, M> = ExtendedKalmanFilter<T, M, Dynamic>;
+
+/// The extended Kalman filter of a model with `N` states and `MM`
+/// measurement components fixed at compile time (stack arrays, SIMD
+/// kernels chosen at run time): [`ExtendedKalmanFilter`] on the
+/// [`Fixed`] backend. Up to a few dozen states it is several times faster
+/// than [`Ekf`] (`docs/performance.md`); its checkpoints are
+/// interchangeable with [`Ekf`]'s.
+///
+/// ```
+/// use kalman::{Dims, EkfConfig, Measurement, MeasurementJacobian, Process, ProcessJacobian,
+///              Result, SmallEkf};
+/// use kalman::faer::{Mat, MatMut};
+///
+/// /// A random walk observed directly.
+/// struct Walk;
+/// impl Process<f64> for Walk {
+///     fn dims(&self) -> Dims { Dims::states(1) }
+///     fn predict(&self, x: &[f64], _: &[f64], _: &[f64], _: f64, o: &mut [f64]) -> Result<()> {
+///         o[0] = x[0];
+///         Ok(())
+///     }
+/// }
+/// impl ProcessJacobian<f64> for Walk {
+///     fn df_dx(&self, _: &[f64], _: &[f64], _: &[f64], _: f64, mut f: MatMut<'_, f64>) -> Result<()> {
+///         f[(0, 0)] = 1.0;
+///         Ok(())
+///     }
+/// }
+/// impl Measurement<f64> for Walk {
+///     fn measurement_dim(&self) -> usize { 1 }
+///     fn measure(&self, x: &[f64], _: &[f64], y: &mut [f64]) -> Result<()> {
+///         y[0] = x[0];
+///         Ok(())
+///     }
+/// }
+/// impl MeasurementJacobian<f64> for Walk {
+///     fn dh_dx(&self, _: &[f64], _: &[f64], mut h: MatMut<'_, f64>) -> Result<()> {
+///         h[(0, 0)] = 1.0;
+///         Ok(())
+///     }
+/// }
+///
+/// let scalar = |v: f64| Mat::from_fn(1, 1, |_, _| v);
+/// let config = EkfConfig::new(vec![0.0], scalar(1.0), scalar(0.0), scalar(1.0));
+/// let mut ekf = SmallEkf::<f64, Walk, 1, 1>::new(Walk, config)?;
+/// let report = ekf.step(&[], 1.0, &[2.0])?;
+/// assert!((ekf.state()[0] - 1.0).abs() < 1e-12);
+/// assert!((report.nis - 2.0).abs() < 1e-12);
+/// // A model of another size is a typed error, not a panic.
+/// let config = EkfConfig::new(vec![0.0], scalar(1.0), scalar(0.0), scalar(1.0));
+/// assert!(SmallEkf::<f64, Walk, 2, 1>::new(Walk, config).is_err());
+/// # Ok::<(), kalman::KalmanError>(())
+/// ```
+pub type SmallEkf<T, M, const N: usize, const MM: usize> = ExtendedKalmanFilter<T, M, Fixed<N, MM>>;
+
+/// The extended Kalman filter on a linear-algebra [`Backend`]: a
+/// configuration, the current estimate and a preallocated workspace.
+/// [`predict`](Self::predict), [`update`](Self::update) and
+/// [`step`](Self::step) allocate nothing. Use it through [`Ekf`] (sizes at
+/// run time) or [`SmallEkf`] (sizes at compile time); the code is the same.
 ///
 /// A non-finite measurement component is treated as missing and left out of
 /// that update (so is a component whose mask entry is `false`). Every call
@@ -191,7 +260,7 @@ impl<T: Scalar> Workspace<T> {
 /// # Ok::<(), kalman::KalmanError>(())
 /// ```
 #[derive(Debug)]
-pub struct Ekf<T: Scalar, M> {
+pub struct ExtendedKalmanFilter<T: Scalar, M, B: Backend<T>> {
     model: M,
     m: usize,
     inputs: usize,
@@ -202,26 +271,31 @@ pub struct Ekf<T: Scalar, M> {
     repair_ws: Option<RepairWorkspace<T>>,
     frozen: Vec<bool>,
     any_frozen: bool,
-    x: Vec<T>,
-    p: Mat<T>,
+    level: SimdLevel,
+    x: B::StateVec,
+    p: B::StateMat,
     theta: Vec<T>,
-    q: Mat<T>,
-    r: Mat<T>,
+    q: B::StateMat,
+    r: B::MeasMat,
     step: u64,
     monitor: Option<NisMonitor>,
-    ws: Workspace<T>,
+    ws: Workspace<T, B>,
 }
 
-impl<T, M> Ekf<T, M>
+impl<T, M, B> ExtendedKalmanFilter<T, M, B>
 where
     T: Scalar,
     M: ProcessJacobian<T> + MeasurementJacobian<T>,
+    B: Backend<T>,
 {
     /// Builds the filter, validating every dimension and value of `config`
-    /// against the model.
+    /// against the model (and, on the [`Fixed`] backend, the model's
+    /// sizes against the compiled ones). The fixed backend's step runs at
+    /// [`SimdLevel::detect`].
     pub fn new(model: M, config: EkfConfig<T>) -> Result<Self> {
         let dims = model.dims();
         let (n, m) = (dims.states, model.measurement_dim());
+        B::check_sizes(n, m)?;
         check_dim("x0", n, config.x0.len())?;
         check_finite("x0", &config.x0)?;
         check_dim("theta", dims.params, config.theta.len())?;
@@ -235,9 +309,10 @@ where
             check_dim("bounds", n, b.len())?;
         }
         let monitor = config.nis_window.map(NisMonitor::new).transpose()?;
-        let mut x = config.x0;
+        let mut x = B::StateVec::filled(n, T::zero());
+        x.as_mut().copy_from_slice(&config.x0);
         if let Some(b) = &config.bounds {
-            b.clamp(&mut x);
+            b.clamp(x.as_mut());
         }
         Ok(Self {
             model,
@@ -249,13 +324,18 @@ where
             repair: config.covariance_repair,
             repair_ws: (config.covariance_repair != CovarianceRepair::Off)
                 .then(|| RepairWorkspace::new(n)),
-            frozen: vec![false; dims.states],
+            frozen: vec![false; n],
             any_frozen: false,
+            level: if B::DISPATCHED {
+                SimdLevel::detect()
+            } else {
+                SimdLevel::Baseline
+            },
             x,
-            p: linalg::owned_copy(config.p0.as_ref()),
+            p: B::StateMat::copied(config.p0.as_ref()),
             theta: config.theta,
-            q: linalg::owned_copy(config.q.as_ref()),
-            r: linalg::owned_copy(config.r.as_ref()),
+            q: B::StateMat::copied(config.q.as_ref()),
+            r: B::MeasMat::copied(config.r.as_ref()),
             step: 0,
             monitor,
             ws: Workspace::new(n, m),
@@ -264,10 +344,7 @@ where
 
     /// Time update: `x⁻ = f(x, θ, u, Δt)`, `P⁻ = F P Fᵀ + Q`.
     pub fn predict(&mut self, u: &[T], dt: T) -> Result<()> {
-        self.predict_into_workspace(u, dt)?;
-        std::mem::swap(&mut self.x, &mut self.ws.x_prior);
-        std::mem::swap(&mut self.p, &mut self.ws.p_prior);
-        Ok(())
+        self.dispatch(Op::Predict, u, dt, &[], None).map(|_| ())
     }
 
     /// Measurement update with measurement `y` (non-finite components are
@@ -279,9 +356,7 @@ where
     /// Measurement update using only the components where `mask` is true
     /// (and `y` is finite).
     pub fn update_masked(&mut self, y: &[T], mask: Option<&[bool]>) -> Result<StepReport<T>> {
-        self.ws.x_prior.copy_from_slice(&self.x);
-        self.ws.p_prior.copy_from(&self.p);
-        self.update_from_workspace_prior(y, mask)
+        self.dispatch(Op::Update, &[], T::zero(), y, mask)
     }
 
     /// One predict-and-update step, atomic: on error nothing changes.
@@ -297,11 +372,64 @@ where
         y: &[T],
         mask: Option<&[bool]>,
     ) -> Result<StepReport<T>> {
-        self.predict_into_workspace(u, dt)?;
-        self.update_from_workspace_prior(y, mask)
+        self.dispatch(Op::Step, u, dt, y, mask)
     }
 
-    fn predict_into_workspace(&mut self, u: &[T], dt: T) -> Result<()> {
+    /// Runs `op` with the kernels of the filter's SIMD level.
+    fn dispatch(
+        &mut self,
+        op: Op,
+        u: &[T],
+        dt: T,
+        y: &[T],
+        mask: Option<&[bool]>,
+    ) -> Result<StepReport<T>> {
+        if B::DISPATCHED {
+            match self.level {
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: `level` is only ever a level this CPU supports
+                // (detected, or checked by `with_simd_level`).
+                SimdLevel::Avx512 => return unsafe { run_avx512(self, op, u, dt, y, mask) },
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: as above.
+                SimdLevel::Avx2Fma => return unsafe { run_avx2(self, op, u, dt, y, mask) },
+                _ => {}
+            }
+        }
+        self.run::<Plain>(op, u, dt, y, mask)
+    }
+
+    #[inline(always)]
+    fn run<K: Madd>(
+        &mut self,
+        op: Op,
+        u: &[T],
+        dt: T,
+        y: &[T],
+        mask: Option<&[bool]>,
+    ) -> Result<StepReport<T>> {
+        match op {
+            Op::Predict => {
+                self.predict_into_workspace::<K>(u, dt)?;
+                self.x.take(&mut self.ws.x_prior);
+                self.p.take(&mut self.ws.p_prior);
+                Ok(no_report())
+            }
+            Op::Update => {
+                self.ws.x_prior.assign(&self.x);
+                self.ws.p_prior.assign(&self.p);
+                self.update_from_workspace_prior::<K>(y, mask)
+            }
+            Op::Step => {
+                self.predict_into_workspace::<K>(u, dt)?;
+                self.update_from_workspace_prior::<K>(y, mask)
+            }
+        }
+    }
+
+    /// The prediction into the workspace's prior (paper Eqs. 21–22).
+    #[inline(always)]
+    fn predict_into_workspace<K: Madd>(&mut self, u: &[T], dt: T) -> Result<()> {
         check_dim("input u", self.inputs, u.len())?;
         check_finite("input u", u)?;
         if !dt.is_finite() {
@@ -311,26 +439,29 @@ where
             });
         }
         let ws = &mut self.ws;
-        predict_state(
-            &self.model,
-            &self.x,
-            self.p.as_ref(),
-            &self.theta,
-            u,
-            dt,
-            self.q.as_ref(),
-            &mut ws.f,
-            &mut ws.fp,
-            &mut ws.x_prior,
-            &mut ws.p_prior,
-        )?;
+        let x = self.x.as_ref();
+        self.model
+            .predict(x, &self.theta, u, dt, ws.x_prior.as_mut())?;
+        check_finite("process model output f(x)", ws.x_prior.as_ref())?;
+        ws.f.fill_zero();
+        self.model.df_dx(x, &self.theta, u, dt, ws.f.view_mut())?;
+        if let Some(index) = ws.f.first_bad_row() {
+            return Err(KalmanError::NonFinite {
+                what: "process Jacobian df/dx",
+                index,
+            });
+        }
+        B::predict_covariance::<K>(&ws.f, &self.p, &self.q, &mut ws.fp, &mut ws.p_prior);
         if let Some(b) = &self.bounds {
-            b.clamp(&mut ws.x_prior);
+            b.clamp(ws.x_prior.as_mut());
         }
         Ok(())
     }
 
-    fn update_from_workspace_prior(
+    /// The correction of the workspace's prior by `y` (paper Eqs. 23–25),
+    /// the noise adaptation (Eq. 34) and the commit.
+    #[inline(always)]
+    fn update_from_workspace_prior<K: Madd>(
         &mut self,
         y: &[T],
         mask: Option<&[bool]>,
@@ -342,72 +473,65 @@ where
         let step = self.step + 1;
         let ws = &mut self.ws;
         let repaired_prior = match &mut self.repair_ws {
-            Some(rw) => rw.apply(self.repair, ws.p_prior.as_mut())?,
+            Some(rw) => rw.apply(self.repair, ws.p_prior.view_mut())?,
             None => false,
         };
         innovation(
             &self.model,
-            &ws.x_prior,
+            ws.x_prior.as_ref(),
             &self.theta,
             y,
             mask,
-            &mut ws.yhat,
+            ws.yhat.as_mut(),
             &mut ws.h,
-            &mut ws.innovation,
+            ws.innovation.as_mut(),
         )?;
-        ws.upd.select(&ws.innovation, mask);
-        let stats = ws.upd.update(
+        B::select(&mut ws.upd, &ws.innovation);
+        let stats = B::update::<K>(
+            &mut ws.upd,
             "innovation covariance",
             step,
             &ws.x_prior,
-            ws.p_prior.as_ref(),
-            ws.h.as_ref(),
-            self.r.as_ref(),
+            &ws.p_prior,
+            &ws.h,
+            &self.r,
             self.covariance_update,
             self.any_frozen.then_some(&self.frozen[..]),
             &mut ws.x_post,
-            ws.p_post.as_mut(),
+            &mut ws.p_post,
         )?;
         if let Some(b) = &self.bounds {
-            b.clamp(&mut ws.x_post);
+            b.clamp(ws.x_post.as_mut());
         }
         let repaired = repaired_prior
             | match &mut self.repair_ws {
-                Some(rw) => rw.apply(self.repair, ws.p_post.as_mut())?,
+                Some(rw) => rw.apply(self.repair, ws.p_post.view_mut())?,
                 None => false,
             };
         let adapt_r = self.noise_adaptation.r_alpha();
         if adapt_r.is_some() && stats.dof > 0 {
+            let residual = ws.residual.as_mut();
             self.model
-                .measure(&ws.x_post, &self.theta, &mut ws.residual)?;
-            check_finite("measurement model output h(x⁺)", &ws.residual)?;
-            for (e, yi) in ws.residual.iter_mut().zip(y) {
+                .measure(ws.x_post.as_ref(), &self.theta, residual)?;
+            check_finite("measurement model output h(x⁺)", residual)?;
+            for (e, yi) in residual.iter_mut().zip(y) {
                 *e = *yi - *e;
             }
         }
         // Everything fallible is done: commit.
         // (No adaptation without measurements: Q must not decay during a gap.)
         if let (Some(alpha), true) = (self.noise_adaptation.q_alpha(), stats.dof > 0) {
-            for (dx, x0) in ws.x_prior.iter_mut().zip(&ws.x_post) {
-                *dx = *x0 - *dx; // x_prior now holds K d
+            for (dx, x1) in ws.x_prior.as_mut().iter_mut().zip(ws.x_post.as_ref()) {
+                *dx = *x1 - *dx; // x_prior now holds K d
             }
-            adaptive::adapt_q(self.q.as_mut(), alpha, &ws.x_prior);
+            B::adapt_q(&mut self.q, alpha, &ws.x_prior);
         }
         if let (Some(alpha), true) = (adapt_r, stats.dof > 0) {
-            adaptive::adapt_r(
-                self.r.as_mut(),
-                alpha,
-                &ws.upd.active[..stats.dof],
-                &ws.residual,
-                ws.upd.h_active(),
-                ws.p_post.as_ref(),
-                ws.r_tmp.as_mut(),
-                ws.r_hph.as_mut(),
-            );
+            B::adapt_r(&mut ws.upd, &mut self.r, alpha, &ws.residual, &ws.p_post);
         }
-        std::mem::swap(&mut self.x, &mut ws.x_post);
-        std::mem::swap(&mut self.p, &mut ws.p_post);
-        scatter_innovation_covariance(&ws.upd, &mut ws.s_full);
+        self.x.take(&mut ws.x_post);
+        self.p.take(&mut ws.p_post);
+        B::scatter_s(&ws.upd, &mut ws.s_full);
         self.step = step;
         Ok(report_with_repair(
             step,
@@ -418,15 +542,66 @@ where
     }
 }
 
-impl<T: Scalar, M> Ekf<T, M> {
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+fn run_avx512<T, M, B>(
+    f: &mut ExtendedKalmanFilter<T, M, B>,
+    op: Op,
+    u: &[T],
+    dt: T,
+    y: &[T],
+    mask: Option<&[bool]>,
+) -> Result<StepReport<T>>
+where
+    T: Scalar,
+    M: ProcessJacobian<T> + MeasurementJacobian<T>,
+    B: Backend<T>,
+{
+    f.run::<Fused512>(op, u, dt, y, mask)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn run_avx2<T, M, B>(
+    f: &mut ExtendedKalmanFilter<T, M, B>,
+    op: Op,
+    u: &[T],
+    dt: T,
+    y: &[T],
+    mask: Option<&[bool]>,
+) -> Result<StepReport<T>>
+where
+    T: Scalar,
+    M: ProcessJacobian<T> + MeasurementJacobian<T>,
+    B: Backend<T>,
+{
+    f.run::<Fused256>(op, u, dt, y, mask)
+}
+
+impl<T: Scalar, M, const N: usize, const MM: usize> ExtendedKalmanFilter<T, M, Fixed<N, MM>> {
+    /// Runs the step at `level` instead of the detected one (e.g. the
+    /// baseline, to compare). Errors if the CPU does not support it.
+    pub fn with_simd_level(mut self, level: SimdLevel) -> Result<Self> {
+        check_level(level)?;
+        self.level = level;
+        Ok(self)
+    }
+
+    /// The instruction-set level the step runs with.
+    pub fn simd_level(&self) -> SimdLevel {
+        self.level
+    }
+}
+
+impl<T: Scalar, M, B: Backend<T>> ExtendedKalmanFilter<T, M, B> {
     /// The current state estimate.
     pub fn state(&self) -> &[T] {
-        &self.x
+        self.x.as_ref()
     }
 
     /// The current state covariance.
     pub fn covariance(&self) -> MatRef<'_, T> {
-        self.p.as_ref()
+        self.p.view()
     }
 
     /// The fixed model parameters.
@@ -436,12 +611,12 @@ impl<T: Scalar, M> Ekf<T, M> {
 
     /// The process noise in use (adapted if adaptation is on).
     pub fn process_noise(&self) -> MatRef<'_, T> {
-        self.q.as_ref()
+        self.q.view()
     }
 
     /// The measurement noise in use (adapted if adaptation is on).
     pub fn measurement_noise(&self) -> MatRef<'_, T> {
-        self.r.as_ref()
+        self.r.view()
     }
 
     /// Number of completed measurement updates.
@@ -455,21 +630,21 @@ impl<T: Scalar, M> Ekf<T, M> {
     /// failure saw); the estimate and everything a checkpoint holds are as
     /// before the step, and the next successful step overwrites it.
     pub fn last_innovation(&self) -> &[T] {
-        &self.ws.innovation
+        self.ws.innovation.as_ref()
     }
 
     /// The innovation covariance `S` of the last update (m × m; NaN in the
     /// rows and columns of missing components). Written only when an update
     /// succeeds.
     pub fn last_innovation_covariance(&self) -> MatRef<'_, T> {
-        self.ws.s_full.as_ref()
+        self.ws.s_full.view()
     }
 
     /// The Kalman gain of the last update (n × used components). After a
     /// failed step it is not meaningful (the columns follow the attempt's
     /// components); the next successful step sets it.
     pub fn last_gain(&self) -> MatRef<'_, T> {
-        self.ws.upd.gain()
+        B::gain(&self.ws.upd)
     }
 
     /// The model.
@@ -494,7 +669,7 @@ impl<T: Scalar, M> Ekf<T, M> {
 
     /// Freezes components `offset..offset + frozen.len()` as given and
     /// unfreezes none of the others (for the joint EKF's parameter tail).
-    pub(crate) fn set_frozen_param_tail(&mut self, offset: usize, frozen: &[bool]) -> Result<()> {
+    pub(crate) fn set_frozen_tail(&mut self, offset: usize, frozen: &[bool]) -> Result<()> {
         check_dim("frozen", self.frozen.len(), offset + frozen.len())?;
         self.frozen[offset..].copy_from_slice(frozen);
         self.any_frozen = self.frozen.iter().any(|&b| b);
@@ -512,36 +687,36 @@ impl<T: Scalar, M> Ekf<T, M> {
     }
 
     /// The complete filter state, serialisable; [`restore`](Self::restore)
-    /// resumes bit for bit.
+    /// resumes bit for bit, on either backend.
     pub fn checkpoint(&self) -> EkfCheckpoint<T> {
         EkfCheckpoint {
             step: self.step,
-            x: self.x.clone(),
-            p: MatrixData::from_mat(self.p.as_ref()),
+            x: self.x.as_ref().to_vec(),
+            p: MatrixData::from_mat(self.p.view()),
             theta: self.theta.clone(),
-            q: MatrixData::from_mat(self.q.as_ref()),
-            r: MatrixData::from_mat(self.r.as_ref()),
+            q: MatrixData::from_mat(self.q.view()),
+            r: MatrixData::from_mat(self.r.view()),
             nis_window: self.monitor.clone(),
         }
     }
 
     /// Restores a checkpoint taken from a filter of the same dimensions and
-    /// configuration. On error nothing changes.
+    /// configuration, on either backend. On error nothing changes.
     pub fn restore(&mut self, c: &EkfCheckpoint<T>) -> Result<()> {
         // Validate everything into scratch first so a bad checkpoint changes nothing.
         let ws = &mut self.ws;
-        checkpoint::write_vec("checkpoint.x", &mut ws.x_post, &c.x)?;
-        c.p.write_into("checkpoint.p", &mut ws.p_post)?;
+        checkpoint::write_vec("checkpoint.x", ws.x_post.as_mut(), &c.x)?;
+        c.p.write_view("checkpoint.p", ws.p_post.view_mut())?;
         check_dim("checkpoint.theta", self.theta.len(), c.theta.len())?;
         check_finite("checkpoint.theta", &c.theta)?;
-        let mut q = linalg::owned_copy(self.q.as_ref());
-        c.q.write_into("checkpoint.q", &mut q)?;
-        let mut r = linalg::owned_copy(self.r.as_ref());
-        c.r.write_into("checkpoint.r", &mut r)?;
+        let mut q = self.q.clone();
+        c.q.write_view("checkpoint.q", q.view_mut())?;
+        let mut r = self.r.clone();
+        c.r.write_view("checkpoint.r", r.view_mut())?;
         let mut monitor = self.monitor.clone();
         checkpoint::restore_monitor(&mut monitor, &c.nis_window)?;
-        std::mem::swap(&mut self.x, &mut ws.x_post);
-        std::mem::swap(&mut self.p, &mut ws.p_post);
+        self.x.take(&mut ws.x_post);
+        self.p.take(&mut ws.p_post);
         self.theta.copy_from_slice(&c.theta);
         self.q = q;
         self.r = r;
@@ -584,6 +759,7 @@ pub(crate) fn predict_state<T: Scalar, M: ProcessJacobian<T> + ?Sized>(
 /// `ŷ = h(x⁻)`, `H = ∂h/∂x`, and the full-length innovation `y − ŷ`, NaN
 /// where `y` is non-finite or masked out.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub(crate) fn innovation<T: Scalar, M: MeasurementJacobian<T> + ?Sized>(
     model: &M,
     x_prior: &[T],
@@ -591,17 +767,17 @@ pub(crate) fn innovation<T: Scalar, M: MeasurementJacobian<T> + ?Sized>(
     y: &[T],
     mask: Option<&[bool]>,
     yhat: &mut [T],
-    h: &mut Mat<T>,
+    h: &mut impl MatrixStorage<T>,
     d: &mut [T],
 ) -> Result<()> {
     model.measure(x_prior, theta, yhat)?;
     check_finite("measurement model output h(x)", yhat)?;
-    h.fill(T::zero());
-    model.dh_dx(x_prior, theta, h.as_mut())?;
-    if !linalg::all_finite(h.as_ref()) {
+    h.fill_zero();
+    model.dh_dx(x_prior, theta, h.view_mut())?;
+    if let Some(index) = h.first_bad_row() {
         return Err(KalmanError::NonFinite {
             what: "measurement Jacobian dh/dx",
-            index: first_bad_row(h.as_ref()),
+            index,
         });
     }
     for i in 0..d.len() {
@@ -609,6 +785,19 @@ pub(crate) fn innovation<T: Scalar, M: MeasurementJacobian<T> + ?Sized>(
         d[i] = if used { y[i] - yhat[i] } else { T::nan() };
     }
     Ok(())
+}
+
+/// The report of a call that made no measurement update (a prediction).
+fn no_report<T: Scalar>() -> StepReport<T> {
+    StepReport {
+        step: 0,
+        dof: 0,
+        nis: T::zero(),
+        log_likelihood: T::zero(),
+        nis_window: None,
+        covariance_repaired: false,
+        gated: false,
+    }
 }
 
 pub(crate) fn first_bad_row<T: Scalar>(a: MatRef<'_, T>) -> usize {

@@ -322,7 +322,7 @@ impl<T: Scalar, M, PP> JointEkf<T, M, PP> {
     /// parameter; the setting stays until changed. Allocation-free.
     pub fn set_frozen_params(&mut self, frozen: &[bool]) -> Result<()> {
         check_dim("frozen parameters", self.p, frozen.len())?;
-        self.ekf.set_frozen_param_tail(self.n, frozen)
+        self.ekf.set_frozen_tail(self.n, frozen)
     }
 
     /// The state estimate (the first n components of z).

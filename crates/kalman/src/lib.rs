@@ -26,6 +26,7 @@
 //! model; `docs/filters.md` gives the equations.
 
 pub mod adaptive;
+pub mod backend;
 pub mod bounds;
 pub mod checkpoint;
 pub mod config;
@@ -58,7 +59,7 @@ pub use diagnostics::{
     Consistency, NisMonitor, NisWindowConfig, StepReport, WindowStatus, chi_square_mean_bounds,
 };
 pub use dual_ekf::{DualEkf, DualEkfConfig, ParamJacobianMode};
-pub use ekf::{Ekf, EkfConfig};
+pub use ekf::{Ekf, EkfConfig, ExtendedKalmanFilter, SmallEkf};
 pub use error::{KalmanError, Result};
 pub use estimator::ParameterEstimator;
 pub use jacobian_check::{

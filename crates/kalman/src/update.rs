@@ -11,7 +11,7 @@ use crate::{KalmanError, Result, Scalar};
 /// Buffers of one measurement update, sized once for `n` states and `m`
 /// measurement components.
 #[derive(Debug)]
-pub(crate) struct UpdateWorkspace<T> {
+pub struct UpdateWorkspace<T> {
     /// Indices of the components used in the last update (first `used`).
     pub active: Vec<usize>,
     pub used: usize,
@@ -34,7 +34,7 @@ pub(crate) struct UpdateWorkspace<T> {
 
 /// What an update produced besides the posterior.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct UpdateStats<T> {
+pub struct UpdateStats<T> {
     pub dof: usize,
     pub nis: T,
     pub log_det_s: T,

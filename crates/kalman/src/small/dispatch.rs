@@ -84,7 +84,7 @@ impl SimdLevel {
 /// `Fused256` and `Fused512` are only used inside the step copies compiled
 /// for their features (`#[target_feature]`), which run only on a CPU that
 /// has them ([`SimdLevel`]): their intrinsic kernels rely on that.
-pub(crate) trait Madd {
+pub trait Madd {
     /// `f64` lanes of one vector register.
     const LANES: usize;
     fn madd<T: Scalar>(a: T, b: T, c: T) -> T;

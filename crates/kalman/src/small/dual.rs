@@ -4,7 +4,6 @@ use faer::MatRef;
 
 use super::common::{self, check_size};
 use super::dispatch::{Fused256, Fused512, Madd, Plain, SimdLevel};
-use super::ekf::{check_prediction, innovation};
 use super::kernels::{self, Cols, Init, view, zeros};
 use super::update::SmallUpdate;
 use crate::adaptive::NoiseAdaptation;
@@ -14,7 +13,7 @@ use crate::covariance::CovarianceUpdate;
 use crate::covariance::{CovarianceRepair, RepairWorkspace};
 use crate::diagnostics::{NisMonitor, StepReport};
 use crate::dual_ekf::{DualEkfConfig, ParamJacobianMode};
-use crate::ekf::report_with_repair;
+use crate::ekf::{innovation, report_with_repair};
 use crate::error::{check_dim, check_finite};
 use crate::estimator::ParameterEstimator;
 use crate::model::{
@@ -825,4 +824,26 @@ where
     fn last_innovation_covariance(&self) -> MatRef<'_, T> {
         view(&self.ws.s_full)
     }
+}
+
+/// Errors if the predicted state or `F` is not finite (the state first,
+/// as the model computes it first).
+#[inline(always)]
+pub(crate) fn check_prediction<T: Scalar, const N: usize>(
+    x_out: &[T; N],
+    f: &Cols<T, N, N>,
+) -> Result<()> {
+    if let Some(index) = kernels::first_bad(x_out) {
+        return Err(KalmanError::NonFinite {
+            what: "process model output f(x)",
+            index,
+        });
+    }
+    if let Some(index) = kernels::first_bad_row(f) {
+        return Err(KalmanError::NonFinite {
+            what: "process Jacobian df/dx",
+            index,
+        });
+    }
+    Ok(())
 }

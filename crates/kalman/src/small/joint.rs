@@ -4,11 +4,11 @@
 use faer::{MatMut, MatRef};
 
 use super::dispatch::SimdLevel;
-use super::ekf::SmallEkf;
 use crate::bounds::Bounds;
 use crate::checkpoint::EkfCheckpoint;
 use crate::diagnostics::StepReport;
 use crate::ekf::EkfConfig;
+use crate::ekf::SmallEkf;
 use crate::error::check_dim;
 use crate::estimator::ParameterEstimator;
 use crate::joint_ekf::JointEkfConfig;

@@ -24,7 +24,7 @@ use crate::Scalar;
 /// step took 3–6 % longer (`docs/performance.md`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(64))]
-pub(crate) struct Cols<T, const R: usize, const C: usize>(pub [[T; R]; C]);
+pub struct Cols<T, const R: usize, const C: usize>(pub [[T; R]; C]);
 
 impl<T, const R: usize, const C: usize> std::ops::Deref for Cols<T, R, C> {
     type Target = [[T; R]; C];

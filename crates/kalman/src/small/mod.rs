@@ -42,15 +42,22 @@
 mod common;
 mod dispatch;
 mod dual;
-mod ekf;
 mod joint;
 mod kernels;
 mod static_joint;
 mod symmetrize;
 mod update;
 
+pub use crate::ekf::SmallEkf;
 pub use dispatch::SimdLevel;
 pub use dual::SmallDualEkf;
-pub use ekf::SmallEkf;
 pub use joint::SmallJointEkf;
 pub use static_joint::SmallStaticJointEkf;
+
+// The kernels of the fixed backend (`crate::backend::Fixed`).
+pub(crate) use common::{adapt_q, adapt_r, check_level};
+pub(crate) use dispatch::{Fused256, Fused512, Madd, Plain};
+pub(crate) use kernels::{
+    Cols, fill_zero, first_bad_row, from_view, predict_covariance, view, view_mut,
+};
+pub(crate) use update::SmallUpdate;

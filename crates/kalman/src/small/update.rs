@@ -35,7 +35,7 @@ use crate::{KalmanError, Result, Scalar};
 /// Buffers of one fixed-size measurement update: `N` states, up to `MM`
 /// measurement components.
 #[derive(Debug, Clone)]
-pub(crate) struct SmallUpdate<T, const N: usize, const MM: usize> {
+pub struct SmallUpdate<T, const N: usize, const MM: usize> {
     /// Indices of the components used (first `used`).
     pub active: [usize; MM],
     pub used: usize,

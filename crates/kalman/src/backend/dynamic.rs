@@ -1,0 +1,138 @@
+//! The run-time-sized backend: faer matrices and kernels.
+
+use faer::{Mat, MatRef};
+
+use super::{Backend, MatrixStorage, sealed};
+use crate::Result;
+use crate::Scalar;
+use crate::adaptive;
+use crate::covariance::CovarianceUpdate;
+use crate::small::Madd;
+use crate::update::{self, UpdateStats, UpdateWorkspace};
+
+/// Sizes known at run time: faer matrices, blocked products and Cholesky
+/// (see the [module docs](super)).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Dynamic;
+
+impl sealed::Sealed for Dynamic {}
+
+/// The update buffers and the scratch of the adaptive R.
+#[derive(Debug)]
+pub struct DynamicUpdate<T> {
+    upd: UpdateWorkspace<T>,
+    /// `P⁺ H_aᵀ` (n × m) and `H_a P⁺ H_aᵀ` (m × m) of the adaptive R.
+    r_tmp: Mat<T>,
+    r_hph: Mat<T>,
+}
+
+impl<T: Scalar> Backend<T> for Dynamic {
+    const DISPATCHED: bool = false;
+    type StateVec = Vec<T>;
+    type MeasVec = Vec<T>;
+    type StateMat = Mat<T>;
+    type MeasJac = Mat<T>;
+    type MeasMat = Mat<T>;
+    type Update = DynamicUpdate<T>;
+
+    fn check_sizes(_: usize, _: usize) -> Result<()> {
+        Ok(())
+    }
+
+    fn new_update(n: usize, m: usize) -> Self::Update {
+        DynamicUpdate {
+            upd: UpdateWorkspace::new(n, m),
+            r_tmp: Mat::zeros(n, m),
+            r_hph: Mat::zeros(m, m),
+        }
+    }
+
+    fn predict_covariance<K: Madd>(
+        f: &Mat<T>,
+        p: &Mat<T>,
+        q: &Mat<T>,
+        fp: &mut Mat<T>,
+        out: &mut Mat<T>,
+    ) {
+        update::predict_covariance(
+            f.as_ref(),
+            p.as_ref(),
+            q.as_ref(),
+            fp.as_mut(),
+            out.as_mut(),
+        );
+    }
+
+    fn select(upd: &mut Self::Update, innovation: &Vec<T>) {
+        upd.upd.select(innovation, None);
+    }
+
+    fn update<K: Madd>(
+        upd: &mut Self::Update,
+        what: &'static str,
+        step: u64,
+        x_prior: &Vec<T>,
+        p_prior: &Mat<T>,
+        h: &Mat<T>,
+        r: &Mat<T>,
+        form: CovarianceUpdate,
+        frozen: Option<&[bool]>,
+        x_post: &mut Vec<T>,
+        p_post: &mut Mat<T>,
+    ) -> Result<UpdateStats<T>> {
+        upd.upd.update(
+            what,
+            step,
+            x_prior,
+            p_prior.as_ref(),
+            h.as_ref(),
+            r.as_ref(),
+            form,
+            frozen,
+            x_post,
+            p_post.as_mut(),
+        )
+    }
+
+    fn active(upd: &Self::Update) -> &[usize] {
+        &upd.upd.active[..upd.upd.used]
+    }
+
+    fn gain(upd: &Self::Update) -> MatRef<'_, T> {
+        upd.upd.gain()
+    }
+
+    fn scatter_s(upd: &Self::Update, s_full: &mut Mat<T>) {
+        s_full.fill(T::nan());
+        let act = &upd.upd.active[..upd.upd.used];
+        for (a, &i) in act.iter().enumerate() {
+            for (b, &k) in act.iter().enumerate() {
+                s_full[(i, k)] = upd.upd.s[(a, b)];
+            }
+        }
+    }
+
+    fn adapt_q(q: &mut Mat<T>, alpha: f64, dx: &Vec<T>) {
+        adaptive::adapt_q(q.view_mut(), alpha, dx);
+    }
+
+    fn adapt_r(
+        upd: &mut Self::Update,
+        r: &mut Mat<T>,
+        alpha: f64,
+        residual: &Vec<T>,
+        p_post: &Mat<T>,
+    ) {
+        let u = &upd.upd;
+        adaptive::adapt_r(
+            r.as_mut(),
+            alpha,
+            &u.active[..u.used],
+            residual,
+            u.h_active(),
+            p_post.as_ref(),
+            upd.r_tmp.as_mut(),
+            upd.r_hph.as_mut(),
+        );
+    }
+}

@@ -1,0 +1,106 @@
+//! The compile-time-sized backend: stack arrays and the SIMD kernels of
+//! [`crate::small`].
+
+use faer::MatRef;
+
+use super::{Backend, sealed};
+use crate::covariance::CovarianceUpdate;
+use crate::error::check_dim;
+use crate::small::{self, Cols, Madd, SmallUpdate};
+use crate::update::UpdateStats;
+use crate::{Result, Scalar};
+
+/// `N` states and `M` measurement components fixed at compile time: stack
+/// arrays and the run-time-dispatched SIMD kernels (see the
+/// [module docs](super)).
+///
+/// A filter holds about 10 N² scalars inside itself: box it (or use
+/// [`Dynamic`](super::Dynamic)) for large N.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Fixed<const N: usize, const M: usize>;
+
+impl<const N: usize, const M: usize> sealed::Sealed for Fixed<N, M> {}
+
+impl<T: Scalar, const N: usize, const M: usize> Backend<T> for Fixed<N, M> {
+    const DISPATCHED: bool = true;
+    type StateVec = [T; N];
+    type MeasVec = [T; M];
+    type StateMat = Cols<T, N, N>;
+    type MeasJac = Cols<T, M, N>;
+    type MeasMat = Cols<T, M, M>;
+    type Update = SmallUpdate<T, N, M>;
+
+    fn check_sizes(n: usize, m: usize) -> Result<()> {
+        check_dim("model states (fast filter size N)", N, n)?;
+        check_dim("model measurements (fast filter size MM)", M, m)
+    }
+
+    fn new_update(_: usize, _: usize) -> Self::Update {
+        SmallUpdate::new()
+    }
+
+    #[inline(always)]
+    fn predict_covariance<K: Madd>(
+        f: &Cols<T, N, N>,
+        p: &Cols<T, N, N>,
+        q: &Cols<T, N, N>,
+        fp: &mut Cols<T, N, N>,
+        out: &mut Cols<T, N, N>,
+    ) {
+        small::predict_covariance::<K, T, N>(f, p, q, fp, out);
+    }
+
+    #[inline(always)]
+    fn select(upd: &mut Self::Update, innovation: &[T; M]) {
+        upd.select(innovation);
+    }
+
+    #[inline(always)]
+    fn update<K: Madd>(
+        upd: &mut Self::Update,
+        what: &'static str,
+        step: u64,
+        x_prior: &[T; N],
+        p_prior: &Cols<T, N, N>,
+        h: &Cols<T, M, N>,
+        r: &Cols<T, M, M>,
+        form: CovarianceUpdate,
+        frozen: Option<&[bool]>,
+        x_post: &mut [T; N],
+        p_post: &mut Cols<T, N, N>,
+    ) -> Result<UpdateStats<T>> {
+        // The filters size `frozen` by the model's states, N here.
+        let frozen = frozen.and_then(|f| <&[bool; N]>::try_from(f).ok());
+        upd.update::<K>(
+            what, step, x_prior, p_prior, h, r, form, frozen, x_post, p_post,
+        )
+    }
+
+    #[inline(always)]
+    fn active(upd: &Self::Update) -> &[usize] {
+        &upd.active[..upd.used]
+    }
+
+    fn gain(upd: &Self::Update) -> MatRef<'_, T> {
+        MatRef::from_column_major_slice(&upd.k.as_flattened()[..N * upd.used], N, upd.used)
+    }
+
+    #[inline(always)]
+    fn scatter_s(upd: &Self::Update, s_full: &mut Cols<T, M, M>) {
+        upd.scatter_s(s_full);
+    }
+
+    fn adapt_q(q: &mut Cols<T, N, N>, alpha: f64, dx: &[T; N]) {
+        small::adapt_q(q, alpha, dx);
+    }
+
+    fn adapt_r(
+        upd: &mut Self::Update,
+        r: &mut Cols<T, M, M>,
+        alpha: f64,
+        residual: &[T; M],
+        p_post: &Cols<T, N, N>,
+    ) {
+        small::adapt_r(r, alpha, &upd.active[..upd.used], residual, &upd.ht, p_post);
+    }
+}
