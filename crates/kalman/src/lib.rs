@@ -67,7 +67,10 @@ pub use jacobian_check::{
     check_measurement_param_jacobian, check_model_jacobians, check_parameter_process_jacobians,
     check_process_jacobian, check_process_param_jacobian, check_state_model_jacobians,
 };
-pub use joint_ekf::{Augmented, JointEkf, JointEkfConfig};
+pub use joint_ekf::{
+    Augmented, FixedSplit, JointEkf, JointEkfConfig, JointExtendedKalmanFilter, RuntimeSplit,
+    SmallJointEkf, Split,
+};
 pub use linear_model::LinearModel;
 pub use model::{
     ConstantParameters, Dims, Measurement, MeasurementJacobian, MeasurementParamJacobian, Model,

@@ -27,6 +27,7 @@ pub struct DynamicUpdate<T> {
 }
 
 impl<T: Scalar> Backend<T> for Dynamic {
+    const STATES: Option<usize> = None;
     const DISPATCHED: bool = false;
     type StateVec = Vec<T>;
     type MeasVec = Vec<T>;

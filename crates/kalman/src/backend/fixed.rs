@@ -22,6 +22,7 @@ pub struct Fixed<const N: usize, const M: usize>;
 impl<const N: usize, const M: usize> sealed::Sealed for Fixed<N, M> {}
 
 impl<T: Scalar, const N: usize, const M: usize> Backend<T> for Fixed<N, M> {
+    const STATES: Option<usize> = Some(N);
     const DISPATCHED: bool = true;
     type StateVec = [T; N];
     type MeasVec = [T; M];

@@ -68,6 +68,9 @@ pub trait Backend<T: Scalar>: sealed::Sealed + Debug + Send + Sync + Sized + 'st
     /// inside its own kernels).
     #[doc(hidden)]
     const DISPATCHED: bool;
+    /// The number of states compiled in, if any.
+    #[doc(hidden)]
+    const STATES: Option<usize>;
     /// A state vector (n).
     #[doc(hidden)]
     type StateVec: VectorStorage<T>;

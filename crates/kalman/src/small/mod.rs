@@ -42,16 +42,15 @@
 mod common;
 mod dispatch;
 mod dual;
-mod joint;
 mod kernels;
 mod static_joint;
 mod symmetrize;
 mod update;
 
 pub use crate::ekf::SmallEkf;
+pub use crate::joint_ekf::SmallJointEkf;
 pub use dispatch::SimdLevel;
 pub use dual::SmallDualEkf;
-pub use joint::SmallJointEkf;
 pub use static_joint::SmallStaticJointEkf;
 
 // The kernels of the fixed backend (`crate::backend::Fixed`).
