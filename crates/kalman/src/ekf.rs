@@ -12,7 +12,7 @@ use crate::diagnostics::{NisMonitor, NisWindowConfig, StepReport};
 use crate::error::{check_dim, check_finite};
 use crate::linalg;
 use crate::model::{MeasurementJacobian, ProcessJacobian};
-use crate::small::{Fused256, Fused512, Madd, Plain, SimdLevel, check_level};
+use crate::small::{Arithmetic, Fused256, Fused512, Plain, SimdLevel, check_level};
 use crate::update::{self, UpdateStats, UpdateWorkspace};
 use crate::{KalmanError, Result, Scalar};
 
@@ -400,7 +400,7 @@ where
     }
 
     #[inline(always)]
-    fn run<K: Madd>(
+    fn run<K: Arithmetic>(
         &mut self,
         op: Op,
         u: &[T],
@@ -429,7 +429,7 @@ where
 
     /// The prediction into the workspace's prior (paper Eqs. 21–22).
     #[inline(always)]
-    fn predict_into_workspace<K: Madd>(&mut self, u: &[T], dt: T) -> Result<()> {
+    fn predict_into_workspace<K: Arithmetic>(&mut self, u: &[T], dt: T) -> Result<()> {
         check_dim("input u", self.inputs, u.len())?;
         check_finite("input u", u)?;
         if !dt.is_finite() {
@@ -461,7 +461,7 @@ where
     /// The correction of the workspace's prior by `y` (paper Eqs. 23–25),
     /// the noise adaptation (Eq. 34) and the commit.
     #[inline(always)]
-    fn update_from_workspace_prior<K: Madd>(
+    fn update_from_workspace_prior<K: Arithmetic>(
         &mut self,
         y: &[T],
         mask: Option<&[bool]>,

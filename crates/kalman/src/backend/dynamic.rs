@@ -7,7 +7,7 @@ use crate::Result;
 use crate::Scalar;
 use crate::adaptive;
 use crate::covariance::CovarianceUpdate;
-use crate::small::Madd;
+use crate::small::Arithmetic;
 use crate::update::{self, UpdateStats, UpdateWorkspace};
 
 /// Sizes known at run time: faer matrices, blocked products and Cholesky
@@ -48,7 +48,7 @@ impl<T: Scalar> Backend<T> for Dynamic {
         }
     }
 
-    fn predict_covariance<K: Madd>(
+    fn predict_covariance<K: Arithmetic>(
         f: &Mat<T>,
         p: &Mat<T>,
         q: &Mat<T>,
@@ -68,7 +68,7 @@ impl<T: Scalar> Backend<T> for Dynamic {
         upd.upd.select(innovation, None);
     }
 
-    fn update<K: Madd>(
+    fn update<K: Arithmetic>(
         upd: &mut Self::Update,
         what: &'static str,
         step: u64,

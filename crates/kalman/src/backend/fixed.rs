@@ -6,7 +6,7 @@ use faer::MatRef;
 use super::{Backend, sealed};
 use crate::covariance::CovarianceUpdate;
 use crate::error::check_dim;
-use crate::small::{self, Cols, Madd, SmallUpdate};
+use crate::small::{self, Arithmetic, ArrayMatrix, SmallUpdate};
 use crate::update::UpdateStats;
 use crate::{Result, Scalar};
 
@@ -26,9 +26,9 @@ impl<T: Scalar, const N: usize, const M: usize> Backend<T> for Fixed<N, M> {
     const DISPATCHED: bool = true;
     type StateVec = [T; N];
     type MeasVec = [T; M];
-    type StateMat = Cols<T, N, N>;
-    type MeasJac = Cols<T, M, N>;
-    type MeasMat = Cols<T, M, M>;
+    type StateMat = ArrayMatrix<T, N, N>;
+    type MeasJac = ArrayMatrix<T, M, N>;
+    type MeasMat = ArrayMatrix<T, M, M>;
     type Update = SmallUpdate<T, N, M>;
 
     fn check_sizes(n: usize, m: usize) -> Result<()> {
@@ -41,12 +41,12 @@ impl<T: Scalar, const N: usize, const M: usize> Backend<T> for Fixed<N, M> {
     }
 
     #[inline(always)]
-    fn predict_covariance<K: Madd>(
-        f: &Cols<T, N, N>,
-        p: &Cols<T, N, N>,
-        q: &Cols<T, N, N>,
-        fp: &mut Cols<T, N, N>,
-        out: &mut Cols<T, N, N>,
+    fn predict_covariance<K: Arithmetic>(
+        f: &ArrayMatrix<T, N, N>,
+        p: &ArrayMatrix<T, N, N>,
+        q: &ArrayMatrix<T, N, N>,
+        fp: &mut ArrayMatrix<T, N, N>,
+        out: &mut ArrayMatrix<T, N, N>,
     ) {
         small::predict_covariance::<K, T, N>(f, p, q, fp, out);
     }
@@ -57,18 +57,18 @@ impl<T: Scalar, const N: usize, const M: usize> Backend<T> for Fixed<N, M> {
     }
 
     #[inline(always)]
-    fn update<K: Madd>(
+    fn update<K: Arithmetic>(
         upd: &mut Self::Update,
         what: &'static str,
         step: u64,
         x_prior: &[T; N],
-        p_prior: &Cols<T, N, N>,
-        h: &Cols<T, M, N>,
-        r: &Cols<T, M, M>,
+        p_prior: &ArrayMatrix<T, N, N>,
+        h: &ArrayMatrix<T, M, N>,
+        r: &ArrayMatrix<T, M, M>,
         form: CovarianceUpdate,
         frozen: Option<&[bool]>,
         x_post: &mut [T; N],
-        p_post: &mut Cols<T, N, N>,
+        p_post: &mut ArrayMatrix<T, N, N>,
     ) -> Result<UpdateStats<T>> {
         // The filters size `frozen` by the model's states, N here.
         let frozen = frozen.and_then(|f| <&[bool; N]>::try_from(f).ok());
@@ -87,20 +87,20 @@ impl<T: Scalar, const N: usize, const M: usize> Backend<T> for Fixed<N, M> {
     }
 
     #[inline(always)]
-    fn scatter_s(upd: &Self::Update, s_full: &mut Cols<T, M, M>) {
+    fn scatter_s(upd: &Self::Update, s_full: &mut ArrayMatrix<T, M, M>) {
         upd.scatter_s(s_full);
     }
 
-    fn adapt_q(q: &mut Cols<T, N, N>, alpha: f64, dx: &[T; N]) {
+    fn adapt_q(q: &mut ArrayMatrix<T, N, N>, alpha: f64, dx: &[T; N]) {
         small::adapt_q(q, alpha, dx);
     }
 
     fn adapt_r(
         upd: &mut Self::Update,
-        r: &mut Cols<T, M, M>,
+        r: &mut ArrayMatrix<T, M, M>,
         alpha: f64,
         residual: &[T; M],
-        p_post: &Cols<T, N, N>,
+        p_post: &ArrayMatrix<T, N, N>,
     ) {
         small::adapt_r(r, alpha, &upd.active[..upd.used], residual, &upd.ht, p_post);
     }

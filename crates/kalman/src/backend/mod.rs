@@ -51,7 +51,7 @@ pub use fixed::Fixed;
 pub use storage::{MatrixStorage, VectorStorage};
 
 use crate::covariance::CovarianceUpdate;
-use crate::small::Madd;
+use crate::small::Arithmetic;
 use crate::update::UpdateStats;
 use crate::{Result, Scalar};
 
@@ -100,7 +100,7 @@ pub trait Backend<T: Scalar>: sealed::Sealed + Debug + Send + Sync + Sized + 'st
 
     /// `P⁻ = F P Fᵀ + Q` (paper Eq. 22), symmetrised; `fp` is scratch.
     #[doc(hidden)]
-    fn predict_covariance<K: Madd>(
+    fn predict_covariance<K: Arithmetic>(
         f: &Self::StateMat,
         p: &Self::StateMat,
         q: &Self::StateMat,
@@ -118,7 +118,7 @@ pub trait Backend<T: Scalar>: sealed::Sealed + Debug + Send + Sync + Sized + 'st
     /// zero gain rows and the Joseph form). The prior is not modified.
     #[doc(hidden)]
     #[allow(clippy::too_many_arguments)]
-    fn update<K: Madd>(
+    fn update<K: Arithmetic>(
         upd: &mut Self::Update,
         what: &'static str,
         step: u64,

@@ -1,13 +1,13 @@
 //! The two storages of a backend's vectors and matrices: heap buffers
 //! sized at run time (`Vec`, faer `Mat`) and stack arrays of compile-time
-//! shape (`[T; N]`, [`Cols`]).
+//! shape (`[T; N]`, [`ArrayMatrix`]).
 
 use std::fmt::Debug;
 
 use faer::{Mat, MatMut, MatRef};
 
 use crate::Scalar;
-use crate::small::{Cols, first_bad_row, view, view_mut};
+use crate::small::{ArrayMatrix, first_bad_row, view, view_mut};
 
 /// A vector of a backend: `Vec<T>` or `[T; N]`.
 pub trait VectorStorage<T>:
@@ -109,9 +109,9 @@ impl<T: Scalar> MatrixStorage<T> for Mat<T> {
     }
 }
 
-impl<T: Scalar, const R: usize, const C: usize> MatrixStorage<T> for Cols<T, R, C> {
+impl<T: Scalar, const R: usize, const C: usize> MatrixStorage<T> for ArrayMatrix<T, R, C> {
     fn filled(_: usize, _: usize, value: T) -> Self {
-        Cols([[value; R]; C])
+        ArrayMatrix([[value; R]; C])
     }
     fn copied(a: MatRef<'_, T>) -> Self {
         crate::small::from_view(a)

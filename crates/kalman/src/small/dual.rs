@@ -2,9 +2,10 @@
 
 use faer::MatRef;
 
-use super::common::{self, check_size};
-use super::dispatch::{Fused256, Fused512, Madd, Plain, SimdLevel};
-use super::kernels::{self, Cols, Init, view, zeros};
+use super::arrays::{self as common, check_size};
+use super::kernels::{self, Init};
+use super::matrix::{self, ArrayMatrix, view, zeros};
+use super::simd::{Arithmetic, Fused256, Fused512, Plain, SimdLevel};
 use super::update::SmallUpdate;
 use crate::adaptive::NoiseAdaptation;
 use crate::bounds::Bounds;
@@ -26,27 +27,27 @@ use crate::{KalmanError, Result, Scalar};
 #[derive(Debug, Clone)]
 struct Workspace<T, const N: usize, const P: usize, const MM: usize> {
     theta_prior: [T; P],
-    p_theta_prior: Cols<T, P, P>,
+    p_theta_prior: ArrayMatrix<T, P, P>,
     theta_post: [T; P],
-    p_theta_post: Cols<T, P, P>,
-    f_tt: Cols<T, P, P>,
-    f_tx: Cols<T, P, N>,
-    ftp: Cols<T, P, P>,
+    p_theta_post: ArrayMatrix<T, P, P>,
+    f_tt: ArrayMatrix<T, P, P>,
+    f_tx: ArrayMatrix<T, P, N>,
+    ftp: ArrayMatrix<T, P, P>,
     x_prior: [T; N],
-    p_x_prior: Cols<T, N, N>,
+    p_x_prior: ArrayMatrix<T, N, N>,
     x_post: [T; N],
-    p_x_post: Cols<T, N, N>,
-    f: Cols<T, N, N>,
-    fp: Cols<T, N, N>,
-    f_theta: Cols<T, N, P>,
-    w_prior: Cols<T, N, P>,
-    w_post: Cols<T, N, P>,
-    h: Cols<T, MM, N>,
-    h_theta: Cols<T, MM, P>,
+    p_x_post: ArrayMatrix<T, N, N>,
+    f: ArrayMatrix<T, N, N>,
+    fp: ArrayMatrix<T, N, N>,
+    f_theta: ArrayMatrix<T, N, P>,
+    w_prior: ArrayMatrix<T, N, P>,
+    w_post: ArrayMatrix<T, N, P>,
+    h: ArrayMatrix<T, MM, N>,
+    h_theta: ArrayMatrix<T, MM, P>,
     yhat: [T; MM],
     innovation: [T; MM],
     residual: [T; MM],
-    s_full: Cols<T, MM, MM>,
+    s_full: ArrayMatrix<T, MM, MM>,
     upd_x: SmallUpdate<T, N, MM>,
     upd_theta: SmallUpdate<T, P, MM>,
 }
@@ -75,7 +76,7 @@ impl<T: Scalar, const N: usize, const P: usize, const MM: usize> Workspace<T, N,
             yhat: [T::zero(); MM],
             innovation: [T::nan(); MM],
             residual: [T::zero(); MM],
-            s_full: Cols([[T::nan(); MM]; MM]),
+            s_full: ArrayMatrix([[T::nan(); MM]; MM]),
             upd_x: SmallUpdate::new(),
             upd_theta: SmallUpdate::without_stats(),
         }
@@ -96,27 +97,27 @@ impl<T: Scalar, const N: usize, const P: usize, const MM: usize> Workspace<T, N,
     /// the workspace's `p_x_post` when it is `None`.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn corrections<K: Madd, M: MeasurementParamJacobian<T>>(
+    fn corrections<K: Arithmetic, M: MeasurementParamJacobian<T>>(
         &mut self,
         ma: usize,
         model: &M,
-        r_x: &Cols<T, MM, MM>,
-        r_theta: &Cols<T, MM, MM>,
+        r_x: &ArrayMatrix<T, MM, MM>,
+        r_theta: &ArrayMatrix<T, MM, MM>,
         form: CovarianceUpdate,
         frozen: Option<&[bool; P]>,
         step: u64,
-        p_x_out: Option<&mut Cols<T, N, N>>,
+        p_x_out: Option<&mut ArrayMatrix<T, N, N>>,
     ) -> Result<UpdateStats<T>> {
         debug_assert_eq!(self.upd_theta.used, ma);
         let (ux, ut) = (&mut self.upd_x, &mut self.upd_theta);
         ux.innovation_covariance::<K>(ma, &self.p_x_prior, &self.h, r_x)?;
         ux.factor(ma, "innovation covariance", step)?;
 
-        kernels::fill_zero(&mut self.h_theta);
+        matrix::fill_zero(&mut self.h_theta);
         model.dh_dtheta(
             &self.x_prior,
             &self.theta_prior,
-            kernels::view_mut(&mut self.h_theta),
+            matrix::view_mut(&mut self.h_theta),
         )?;
         let w_prior = &self.w_prior;
         kernels::axpy_columns::<K, T, MM>(
@@ -128,7 +129,7 @@ impl<T: Scalar, const N: usize, const P: usize, const MM: usize> Workspace<T, N,
             P,
             |k, c| w_prior[c][k],
         );
-        if let Some(index) = kernels::first_bad_row(&self.h_theta) {
+        if let Some(index) = matrix::first_bad_row(&self.h_theta) {
             return Err(KalmanError::NonFinite {
                 what: "parameter measurement Jacobian",
                 index,
@@ -251,14 +252,14 @@ pub struct SmallDualEkf<T: Scalar, M, PP, const N: usize, const P: usize, const 
     r_theta_shared: bool,
     level: SimdLevel,
     x: [T; N],
-    p_x: Cols<T, N, N>,
+    p_x: ArrayMatrix<T, N, N>,
     theta: [T; P],
-    p_theta: Cols<T, P, P>,
-    q_x: Cols<T, N, N>,
-    q_theta: Cols<T, P, P>,
-    r_x: Cols<T, MM, MM>,
-    r_theta: Cols<T, MM, MM>,
-    w: Cols<T, N, P>,
+    p_theta: ArrayMatrix<T, P, P>,
+    q_x: ArrayMatrix<T, N, N>,
+    q_theta: ArrayMatrix<T, P, P>,
+    r_x: ArrayMatrix<T, MM, MM>,
+    r_theta: ArrayMatrix<T, MM, MM>,
+    w: ArrayMatrix<T, N, P>,
     step: u64,
     monitor: Option<NisMonitor>,
     ws: Workspace<T, N, P, MM>,
@@ -356,7 +357,7 @@ where
     /// Runs the step at `level` instead of the detected one. Errors if the
     /// CPU does not support it.
     pub fn with_simd_level(mut self, level: SimdLevel) -> Result<Self> {
-        common::check_level(level)?;
+        super::simd::check_level(level)?;
         self.level = level;
         Ok(self)
     }
@@ -388,7 +389,7 @@ where
     }
 
     #[inline(always)]
-    fn step_body<K: Madd>(
+    fn step_body<K: Arithmetic>(
         &mut self,
         u: &[T],
         dt: T,
@@ -424,17 +425,17 @@ where
             self.param_process
                 .predict_theta(&self.x, &self.theta, u, dt, &mut ws.theta_prior)?;
             check_finite("parameter process output", &ws.theta_prior)?;
-            kernels::fill_zero(&mut ws.f_tt);
-            kernels::fill_zero(&mut ws.f_tx);
+            matrix::fill_zero(&mut ws.f_tt);
+            matrix::fill_zero(&mut ws.f_tx);
             self.param_process.jacobians(
                 &self.x,
                 &self.theta,
                 u,
                 dt,
-                kernels::view_mut(&mut ws.f_tt),
-                kernels::view_mut(&mut ws.f_tx),
+                matrix::view_mut(&mut ws.f_tt),
+                matrix::view_mut(&mut ws.f_tx),
             )?;
-            if let Some(index) = kernels::first_bad_row(&ws.f_tt) {
+            if let Some(index) = matrix::first_bad_row(&ws.f_tt) {
                 return Err(KalmanError::NonFinite {
                     what: "parameter process Jacobian",
                     index,
@@ -456,8 +457,8 @@ where
         // the map and both Jacobians in one model call (it may share work),
         // into zeroed Jacobians unless the model writes every entry.
         if !self.model.writes_every_jacobian_entry() {
-            kernels::fill_zero(&mut ws.f);
-            kernels::fill_zero(&mut ws.f_theta);
+            matrix::fill_zero(&mut ws.f);
+            matrix::fill_zero(&mut ws.f_theta);
         }
         self.model.predict_with_jacobians(
             &self.x,
@@ -465,11 +466,11 @@ where
             u,
             dt,
             &mut ws.x_prior,
-            kernels::view_mut(&mut ws.f),
-            kernels::view_mut(&mut ws.f_theta),
+            matrix::view_mut(&mut ws.f),
+            matrix::view_mut(&mut ws.f_theta),
         )?;
         check_prediction(&ws.x_prior, &ws.f)?;
-        if let Some(index) = kernels::first_bad_row(&ws.f_theta) {
+        if let Some(index) = matrix::first_bad_row(&ws.f_theta) {
             return Err(KalmanError::NonFinite {
                 what: "process Jacobian df/dtheta",
                 index,
@@ -500,8 +501,8 @@ where
 
         let repaired_prior = match &mut self.repair_ws {
             Some((rx, rt)) => {
-                let a = rx.apply(self.repair, kernels::view_mut(&mut ws.p_x_prior))?;
-                let b = rt.apply(self.repair, kernels::view_mut(&mut ws.p_theta_prior))?;
+                let a = rx.apply(self.repair, matrix::view_mut(&mut ws.p_x_prior))?;
+                let b = rt.apply(self.repair, matrix::view_mut(&mut ws.p_theta_prior))?;
                 a || b
             }
             None => false,
@@ -566,8 +567,8 @@ where
         let repaired = repaired_prior
             | match &mut self.repair_ws {
                 Some((rx, rt)) => {
-                    let a = rx.apply(self.repair, kernels::view_mut(&mut ws.p_x_post))?;
-                    let b = rt.apply(self.repair, kernels::view_mut(&mut ws.p_theta_post))?;
+                    let a = rx.apply(self.repair, matrix::view_mut(&mut ws.p_x_post))?;
+                    let b = rt.apply(self.repair, matrix::view_mut(&mut ws.p_theta_post))?;
                     a || b
                 }
                 None => false,
@@ -586,10 +587,10 @@ where
             for (dx, x1) in ws.x_prior.iter_mut().zip(&ws.x_post) {
                 *dx = *x1 - *dx;
             }
-            common::adapt_q(&mut self.q_x, alpha, &ws.x_prior);
+            super::adaptive::adapt_q(&mut self.q_x, alpha, &ws.x_prior);
         }
         if let (Some(alpha), true) = (adapt_r, stats.dof > 0) {
-            common::adapt_r(
+            super::adaptive::adapt_r(
                 &mut self.r_x,
                 alpha,
                 &ws.upd_x.active[..stats.dof],
@@ -831,15 +832,15 @@ where
 #[inline(always)]
 pub(crate) fn check_prediction<T: Scalar, const N: usize>(
     x_out: &[T; N],
-    f: &Cols<T, N, N>,
+    f: &ArrayMatrix<T, N, N>,
 ) -> Result<()> {
-    if let Some(index) = kernels::first_bad(x_out) {
+    if let Some(index) = matrix::first_bad(x_out) {
         return Err(KalmanError::NonFinite {
             what: "process model output f(x)",
             index,
         });
     }
-    if let Some(index) = kernels::first_bad_row(f) {
+    if let Some(index) = matrix::first_bad_row(f) {
         return Err(KalmanError::NonFinite {
             what: "process Jacobian df/dx",
             index,

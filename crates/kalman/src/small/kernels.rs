@@ -7,72 +7,11 @@
 //! contiguous column of compile-time length and vectorises without
 //! reordering any sum (the result does not depend on the vector width).
 //! Everything is `#[inline(always)]` so that it is compiled for the
-//! instruction set of the step it is inlined into ([`super::dispatch`]).
+//! instruction set of the step it is inlined into ([`super::simd`]).
 
-use faer::{MatMut, MatRef};
-
-use super::dispatch::Madd;
+use super::matrix::{ArrayMatrix, zeros};
+use super::simd::Arithmetic;
 use crate::Scalar;
-
-/// A column-major `R × C` matrix (`[[T; R]; C]`, which it dereferences
-/// to) starting on a 64-byte boundary.
-///
-/// The step's vector loads and stores move whole columns: at n = 16 a
-/// column is two cache lines, and one AVX-512 access each when the matrix
-/// starts on a line. On the allocator's 16-byte alignment three placements
-/// in four split every access across two lines, and the rail dual EKF
-/// step took 3–6 % longer (`docs/performance.md`).
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[repr(C, align(64))]
-pub struct Cols<T, const R: usize, const C: usize>(pub [[T; R]; C]);
-
-impl<T, const R: usize, const C: usize> std::ops::Deref for Cols<T, R, C> {
-    type Target = [[T; R]; C];
-    #[inline(always)]
-    fn deref(&self) -> &Self::Target {
-        &self.0
-    }
-}
-
-impl<T, const R: usize, const C: usize> std::ops::DerefMut for Cols<T, R, C> {
-    #[inline(always)]
-    fn deref_mut(&mut self) -> &mut Self::Target {
-        &mut self.0
-    }
-}
-
-/// A zero matrix.
-#[inline(always)]
-pub(crate) fn zeros<T: Scalar, const R: usize, const C: usize>() -> Cols<T, R, C> {
-    Cols([[T::zero(); R]; C])
-}
-
-/// A faer view of an array matrix (for the model traits and accessors).
-#[inline(always)]
-pub(crate) fn view<T: Scalar, const R: usize, const C: usize>(a: &Cols<T, R, C>) -> MatRef<'_, T> {
-    MatRef::from_column_major_slice(a.as_flattened(), R, C)
-}
-
-/// A mutable faer view of an array matrix.
-#[inline(always)]
-pub(crate) fn view_mut<T: Scalar, const R: usize, const C: usize>(
-    a: &mut Cols<T, R, C>,
-) -> MatMut<'_, T> {
-    MatMut::from_column_major_slice_mut(a.as_flattened_mut(), R, C)
-}
-
-/// Copies a faer matrix of the same shape into an array matrix.
-pub(crate) fn from_view<T: Scalar, const R: usize, const C: usize>(
-    src: MatRef<'_, T>,
-) -> Cols<T, R, C> {
-    let mut a = zeros::<T, R, C>();
-    for (j, col) in a.iter_mut().enumerate() {
-        for (i, v) in col.iter_mut().enumerate() {
-            *v = src[(i, j)];
-        }
-    }
-    a
-}
 
 /// The first pivot of `a = L D Lᵀ` (unit lower `L`, from the lower
 /// triangle of `a`) that is not positive and finite, if any: the
@@ -81,7 +20,9 @@ pub(crate) fn from_view<T: Scalar, const R: usize, const C: usize>(
 /// with the same pivot test) and of the filters' `S = L D Lᵀ`, on stack
 /// arrays, so it allocates nothing.
 #[inline]
-pub(crate) fn ldl_failing_pivot<T: Scalar, const N: usize>(a: &Cols<T, N, N>) -> Option<usize> {
+pub(crate) fn ldl_failing_pivot<T: Scalar, const N: usize>(
+    a: &ArrayMatrix<T, N, N>,
+) -> Option<usize> {
     let mut l = zeros::<T, N, N>();
     let mut ld = zeros::<T, N, N>();
     #[allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -104,44 +45,6 @@ pub(crate) fn ldl_failing_pivot<T: Scalar, const N: usize>(a: &Cols<T, N, N>) ->
         }
     }
     None
-}
-
-/// Sets every entry to zero.
-#[inline(always)]
-pub(crate) fn fill_zero<T: Scalar, const R: usize, const C: usize>(a: &mut Cols<T, R, C>) {
-    for col in a.iter_mut() {
-        for v in col.iter_mut() {
-            *v = T::zero();
-        }
-    }
-}
-
-/// Whether every entry is finite; if not, the first row (in column order
-/// of the scan, the smallest row index) holding a non-finite entry.
-#[inline(always)]
-pub(crate) fn first_bad_row<T: Scalar, const R: usize, const C: usize>(
-    a: &Cols<T, R, C>,
-) -> Option<usize> {
-    // Fast test first: one pass with a boolean AND (no floating-point
-    // dependency chain, so it vectorises) decides the common case.
-    // (Over the flattened array: as a loop over columns and rows LLVM
-    // vectorises it across columns with gathers.)
-    first_bad(a.as_flattened())?;
-    (0..R).find(|&i| (0..C).any(|j| !a[j][i].is_finite()))
-}
-
-/// Whether every component is finite, else the first bad index.
-#[inline(always)]
-pub(crate) fn first_bad<T: Scalar>(v: &[T]) -> Option<usize> {
-    let mut ok = true;
-    for &x in v {
-        ok &= x.is_finite();
-    }
-    if ok {
-        None
-    } else {
-        v.iter().position(|x| !x.is_finite())
-    }
 }
 
 /// Where a blocked product starts from.
@@ -178,7 +81,7 @@ const fn block_columns(rows: usize, lanes: usize) -> usize {
 /// output columns blocked so that several independent accumulators are in
 /// flight. `alpha` is ±1 (exact), so the sum is the same for either sign.
 #[inline(always)]
-pub(crate) fn axpy_columns<K: Madd, T: Scalar, const R: usize>(
+pub(crate) fn axpy_columns<K: Arithmetic, T: Scalar, const R: usize>(
     out: &mut [[T; R]],
     init: Init<'_, T, R>,
     alpha: T,
@@ -227,7 +130,13 @@ fn rows_chunk<T: Scalar, const N: usize, const CH: usize>(c: &[T; N], r0: usize)
 /// `r0 = 0`; one vector of rows for [`axpy_upper`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn chunk_block<K: Madd, T: Scalar, const N: usize, const CH: usize, const BL: usize>(
+pub(crate) fn chunk_block<
+    K: Arithmetic,
+    T: Scalar,
+    const N: usize,
+    const CH: usize,
+    const BL: usize,
+>(
     out: &mut [[T; N]],
     r0: usize,
     j0: usize,
@@ -260,8 +169,8 @@ pub(crate) fn chunk_block<K: Madd, T: Scalar, const N: usize, const CH: usize, c
 }
 
 #[inline(always)]
-fn upper_chunks<K: Madd, T: Scalar, const N: usize, const CH: usize>(
-    out: &mut Cols<T, N, N>,
+fn upper_chunks<K: Arithmetic, T: Scalar, const N: usize, const CH: usize>(
+    out: &mut ArrayMatrix<T, N, N>,
     init: Init<'_, T, N>,
     alpha: T,
     a: &[[T; N]],
@@ -289,17 +198,17 @@ fn upper_chunks<K: Madd, T: Scalar, const N: usize, const CH: usize>(
 /// Whether [`axpy_upper`] can run for size `N` at level `K` (the rows
 /// split into whole vector chunks).
 #[inline(always)]
-pub(crate) const fn upper_fits<K: Madd, const N: usize>() -> bool {
+pub(crate) const fn upper_fits<K: Arithmetic, const N: usize>() -> bool {
     N.is_multiple_of(K::LANES)
 }
 
 /// [`axpy_columns`] on a square output that is symmetric, computing only
 /// the row chunks (one vector of `K::LANES` rows) that hold entries on or
 /// above the diagonal: about a quarter less work at n = 16. The caller
-/// finishes with [`Madd::mirror_upper`]. Only where [`upper_fits`].
+/// finishes with [`Arithmetic::mirror_upper`]. Only where [`upper_fits`].
 #[inline(always)]
-pub(crate) fn axpy_upper<K: Madd, T: Scalar, const N: usize>(
-    out: &mut Cols<T, N, N>,
+pub(crate) fn axpy_upper<K: Arithmetic, T: Scalar, const N: usize>(
+    out: &mut ArrayMatrix<T, N, N>,
     init: Init<'_, T, N>,
     alpha: T,
     a: &[[T; N]],
@@ -315,10 +224,10 @@ pub(crate) fn axpy_upper<K: Madd, T: Scalar, const N: usize>(
 
 /// `out = a · b` (`a`: R × I, `b`: I × C).
 #[inline(always)]
-pub(crate) fn mul_nn<K: Madd, T: Scalar, const R: usize, const I: usize, const C: usize>(
-    out: &mut Cols<T, R, C>,
-    a: &Cols<T, R, I>,
-    b: &Cols<T, I, C>,
+pub(crate) fn mul_nn<K: Arithmetic, T: Scalar, const R: usize, const I: usize, const C: usize>(
+    out: &mut ArrayMatrix<T, R, C>,
+    a: &ArrayMatrix<T, R, I>,
+    b: &ArrayMatrix<T, I, C>,
 ) {
     axpy_columns::<K, T, R>(&mut out[..], Init::Zero, T::one(), &a[..], I, C, |k, j| {
         b[j][k]
@@ -327,11 +236,17 @@ pub(crate) fn mul_nn<K: Madd, T: Scalar, const R: usize, const I: usize, const C
 
 /// `out = c + a · bᵀ` (`a`: R × I, `b`: C × I, `c`: R × C).
 #[inline(always)]
-pub(crate) fn mul_nt_add<K: Madd, T: Scalar, const R: usize, const I: usize, const C: usize>(
-    out: &mut Cols<T, R, C>,
-    c: &Cols<T, R, C>,
-    a: &Cols<T, R, I>,
-    b: &Cols<T, C, I>,
+pub(crate) fn mul_nt_add<
+    K: Arithmetic,
+    T: Scalar,
+    const R: usize,
+    const I: usize,
+    const C: usize,
+>(
+    out: &mut ArrayMatrix<T, R, C>,
+    c: &ArrayMatrix<T, R, C>,
+    a: &ArrayMatrix<T, R, I>,
+    b: &ArrayMatrix<T, C, I>,
 ) {
     axpy_columns::<K, T, R>(
         &mut out[..],
@@ -349,12 +264,12 @@ pub(crate) fn mul_nt_add<K: Madd, T: Scalar, const R: usize, const I: usize, con
 /// `P` is symmetric, so `F P Fᵀ = F (F P)ᵀ`: both products run in axpy
 /// form over contiguous columns.
 #[inline(always)]
-pub(crate) fn predict_covariance<K: Madd, T: Scalar, const N: usize>(
-    f: &Cols<T, N, N>,
-    p: &Cols<T, N, N>,
-    q: &Cols<T, N, N>,
-    fp: &mut Cols<T, N, N>,
-    out: &mut Cols<T, N, N>,
+pub(crate) fn predict_covariance<K: Arithmetic, T: Scalar, const N: usize>(
+    f: &ArrayMatrix<T, N, N>,
+    p: &ArrayMatrix<T, N, N>,
+    q: &ArrayMatrix<T, N, N>,
+    fp: &mut ArrayMatrix<T, N, N>,
+    out: &mut ArrayMatrix<T, N, N>,
 ) {
     mul_nn::<K, T, N, N, N>(fp, f, p);
     if upper_fits::<K, N>() {
@@ -372,10 +287,10 @@ pub(crate) fn predict_covariance<K: Madd, T: Scalar, const N: usize>(
 /// [`predict_covariance`] for `F = I`: `P⁻ = P + Q`, finished as there
 /// (the same bits: the products with exact ones and zeros add nothing).
 #[inline(always)]
-pub(crate) fn predict_covariance_identity<K: Madd, T: Scalar, const N: usize>(
-    p: &Cols<T, N, N>,
-    q: &Cols<T, N, N>,
-    out: &mut Cols<T, N, N>,
+pub(crate) fn predict_covariance_identity<K: Arithmetic, T: Scalar, const N: usize>(
+    p: &ArrayMatrix<T, N, N>,
+    q: &ArrayMatrix<T, N, N>,
+    out: &mut ArrayMatrix<T, N, N>,
 ) {
     for ((o, pc), qc) in out.iter_mut().zip(p.iter()).zip(q.iter()) {
         for ((o, &pv), &qv) in o.iter_mut().zip(pc).zip(qc) {
@@ -391,7 +306,7 @@ pub(crate) fn predict_covariance_identity<K: Madd, T: Scalar, const N: usize>(
 
 #[cfg(test)]
 mod tests {
-    use super::super::dispatch::{Fused256, Fused512, Plain};
+    use super::super::simd::{Fused256, Fused512, Plain};
     use super::super::symmetrize::tests::matrix;
     use super::*;
 
@@ -399,7 +314,7 @@ mod tests {
     /// the upper triangle bit for bit (the same sums in the same order),
     /// the lower one its mirror image (sizes that do not split into
     /// vector chunks: the symmetrised full product).
-    fn upper_path_is_the_full_product<K: Madd, const N: usize>() {
+    fn upper_path_is_the_full_product<K: Arithmetic, const N: usize>() {
         let (f, q) = (matrix::<N>(1), matrix::<N>(2));
         let mut p = matrix::<N>(3);
         symmetrize_plain(&mut p);
@@ -427,17 +342,17 @@ mod tests {
         }
     }
 
-    fn symmetrize_plain<const N: usize>(a: &mut Cols<f64, N, N>) {
+    fn symmetrize_plain<const N: usize>(a: &mut ArrayMatrix<f64, N, N>) {
         super::super::symmetrize::scalar_pairs(a, 0);
     }
 
     /// `P + Q` against the product with `F = I`, bit for bit, with a `Q`
     /// that is not exactly symmetric (the symmetrising levels average).
-    fn identity_prediction_is_the_product<K: Madd, const N: usize>() {
+    fn identity_prediction_is_the_product<K: Arithmetic, const N: usize>() {
         let mut p = matrix::<N>(4);
         symmetrize_plain(&mut p);
         let q = matrix::<N>(5);
-        let f = Cols(std::array::from_fn(|j| {
+        let f = ArrayMatrix(std::array::from_fn(|j| {
             std::array::from_fn(|i| if i == j { 1.0 } else { 0.0 })
         }));
         let (mut fp, mut want, mut got) = (zeros(), zeros(), zeros());
@@ -472,7 +387,7 @@ mod tests {
         let mut scratch = crate::linalg::CholeskyScratch::new::<f64>(3);
         let mut failures = 0;
         for c in &cases {
-            let a = Cols(*c);
+            let a = ArrayMatrix(*c);
             let mut l = faer::Mat::from_fn(3, 3, |i, j| c[j][i]);
             let want = scratch.factor(l.as_mut()).err();
             assert_eq!(ldl_failing_pivot::<f64, 3>(&a), want, "{c:?}");

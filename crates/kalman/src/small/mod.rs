@@ -39,24 +39,25 @@
 // Numerical kernels index several arrays with the same loop variables.
 #![allow(clippy::needless_range_loop)]
 
-mod common;
-mod dispatch;
+mod adaptive;
+mod arrays;
 mod dual;
 mod kernels;
+mod matrix;
+mod simd;
 mod static_joint;
 mod symmetrize;
 mod update;
 
 pub use crate::ekf::SmallEkf;
 pub use crate::joint_ekf::SmallJointEkf;
-pub use dispatch::SimdLevel;
 pub use dual::SmallDualEkf;
+pub use simd::SimdLevel;
 pub use static_joint::SmallStaticJointEkf;
 
 // The kernels of the fixed backend (`crate::backend::Fixed`).
-pub(crate) use common::{adapt_q, adapt_r, check_level};
-pub(crate) use dispatch::{Fused256, Fused512, Madd, Plain};
-pub(crate) use kernels::{
-    Cols, fill_zero, first_bad_row, from_view, predict_covariance, view, view_mut,
-};
+pub(crate) use adaptive::{adapt_q, adapt_r};
+pub(crate) use kernels::predict_covariance;
+pub(crate) use matrix::{ArrayMatrix, fill_zero, first_bad_row, from_view, view, view_mut};
+pub(crate) use simd::{Arithmetic, Fused256, Fused512, Plain, check_level};
 pub(crate) use update::SmallUpdate;

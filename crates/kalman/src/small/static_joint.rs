@@ -47,9 +47,10 @@
 
 use faer::{MatMut, MatRef};
 
-use super::common::{self, check_size};
-use super::dispatch::{Fused256, Fused512, Madd, Plain, SimdLevel};
-use super::kernels::{self, Cols, Init, axpy_upper, chunk_block, upper_fits, view};
+use super::arrays::{self as common, check_size};
+use super::kernels::{Init, axpy_upper, chunk_block, upper_fits};
+use super::matrix::{self, ArrayMatrix, view};
+use super::simd::{Arithmetic, Fused256, Fused512, Plain, SimdLevel};
 use crate::bounds::Bounds;
 use crate::checkpoint::{self, EkfCheckpoint, MatrixData};
 use crate::covariance::{CovarianceRepair, CovarianceUpdate};
@@ -73,18 +74,18 @@ struct Workspace<T, const N: usize, const P: usize, const Z: usize, const MM: us
     z_post: [T; Z],
     /// `[F_x  F_θ]` as the model writes it; then the active columns of
     /// `F_θ` moved to `N..N + nf` (`Fa`).
-    fa: Cols<T, N, Z>,
+    fa: ArrayMatrix<T, N, Z>,
     /// The active parameters of `F_θ` (first `nf`).
     act_f: [usize; P],
     nf: usize,
     /// The row of `P` each column of `Fa` multiplies: `0..N`, `N + act_f`.
     idx_f: [usize; Z],
     /// `Y = P[:, idx] Faᵀ`, then the prior's first N columns `P⁻[:, 0..N]`.
-    y: Cols<T, Z, N>,
+    y: ArrayMatrix<T, Z, N>,
     /// `P_xx⁻`.
-    pxx: Cols<T, N, N>,
+    pxx: ArrayMatrix<T, N, N>,
     /// `[H_x  H_θ]`; then the active columns of `H_θ` moved to `N..N + nh`.
-    h: Cols<T, MM, Z>,
+    h: ArrayMatrix<T, MM, Z>,
     /// The active parameters of `H_θ` (first `nh`).
     act_h: [usize; P],
     nh: usize,
@@ -105,16 +106,16 @@ struct Workspace<T, const N: usize, const P: usize, const Z: usize, const MM: us
     /// `[U | K]`, packed likewise.
     ub: [[[T; Z]; MM]; 2],
     /// `H U` of the used components (upper triangle).
-    hu: Cols<T, MM, MM>,
+    hu: ArrayMatrix<T, MM, MM>,
     /// The innovation covariance the gain uses (`S`, or the gated `S'`).
-    s: Cols<T, MM, MM>,
+    s: ArrayMatrix<T, MM, MM>,
     /// `S` as computed, before any gating.
-    s0: Cols<T, MM, MM>,
-    l: Cols<T, MM, MM>,
-    ld: Cols<T, MM, MM>,
+    s0: ArrayMatrix<T, MM, MM>,
+    l: ArrayMatrix<T, MM, MM>,
+    ld: ArrayMatrix<T, MM, MM>,
     pivot: [T; MM],
     inv_pivot: [T; MM],
-    s_full: Cols<T, MM, MM>,
+    s_full: ArrayMatrix<T, MM, MM>,
     /// Treat every parameter column as active (tests: the dense
     /// computation the scan must reproduce).
     dense: bool,
@@ -127,13 +128,13 @@ impl<T: Scalar, const N: usize, const P: usize, const Z: usize, const MM: usize>
         Self {
             z_prior: [T::zero(); Z],
             z_post: [T::zero(); Z],
-            fa: kernels::zeros(),
+            fa: matrix::zeros(),
             act_f: [0; P],
             nf: 0,
             idx_f: std::array::from_fn(|i| i),
-            y: kernels::zeros(),
-            pxx: kernels::zeros(),
-            h: kernels::zeros(),
+            y: matrix::zeros(),
+            pxx: matrix::zeros(),
+            h: matrix::zeros(),
             act_h: [0; P],
             nh: 0,
             idx_h: std::array::from_fn(|i| i),
@@ -145,14 +146,14 @@ impl<T: Scalar, const N: usize, const P: usize, const Z: usize, const MM: usize>
             d: [T::zero(); MM],
             ka: [[[T::zero(); Z]; MM]; 2],
             ub: [[[T::zero(); Z]; MM]; 2],
-            hu: kernels::zeros(),
-            s: kernels::zeros(),
-            s0: kernels::zeros(),
-            l: kernels::zeros(),
-            ld: kernels::zeros(),
+            hu: matrix::zeros(),
+            s: matrix::zeros(),
+            s0: matrix::zeros(),
+            l: matrix::zeros(),
+            ld: matrix::zeros(),
             pivot: [T::zero(); MM],
             inv_pivot: [T::zero(); MM],
-            s_full: Cols([[T::nan(); MM]; MM]),
+            s_full: ArrayMatrix([[T::nan(); MM]; MM]),
             dense: false,
         }
     }
@@ -316,10 +317,10 @@ pub struct SmallStaticJointEkf<
     /// `z = [x; θ]`.
     z: [T; Z],
     /// The augmented covariance, exactly symmetric.
-    p: Cols<T, Z, Z>,
-    q_x: Cols<T, N, N>,
+    p: ArrayMatrix<T, Z, Z>,
+    q_x: ArrayMatrix<T, N, N>,
     q_theta: [T; P],
-    r: Cols<T, MM, MM>,
+    r: ArrayMatrix<T, MM, MM>,
     step: u64,
     monitor: Option<NisMonitor>,
     ws: Workspace<T, N, P, Z, MM>,
@@ -401,7 +402,7 @@ where
         if let Some(b) = &config.bounds {
             b.clamp(&mut z[N..]);
         }
-        let mut p = kernels::zeros::<T, Z, Z>();
+        let mut p = matrix::zeros::<T, Z, Z>();
         for j in 0..N {
             for i in 0..=j {
                 let v = config.p_x0[(i, j)];
@@ -429,7 +430,7 @@ where
             level: SimdLevel::detect(),
             z,
             p,
-            q_x: kernels::from_view(config.q_x.as_ref()),
+            q_x: matrix::from_view(config.q_x.as_ref()),
             q_theta: std::array::from_fn(|i| config.q_theta[(i, i)]),
             r,
             step: 0,
@@ -441,7 +442,7 @@ where
     /// Runs the step at `level` instead of the detected one (e.g. the
     /// baseline, to compare). Errors if the CPU does not support it.
     pub fn with_simd_level(mut self, level: SimdLevel) -> Result<Self> {
-        common::check_level(level)?;
+        super::simd::check_level(level)?;
         self.level = level;
         Ok(self)
     }
@@ -521,7 +522,7 @@ where
     }
 
     #[inline(always)]
-    fn run<K: Madd>(
+    fn run<K: Arithmetic>(
         &mut self,
         op: Op,
         u: &[T],
@@ -553,7 +554,7 @@ where
     /// `x⁻`, `Fa`, and the prior's first N columns into the workspace (`y`);
     /// nothing of the filter's estimate is written.
     #[inline(always)]
-    fn predict_prior<K: Madd>(&mut self, u: &[T], dt: T) -> Result<()> {
+    fn predict_prior<K: Arithmetic>(&mut self, u: &[T], dt: T) -> Result<()> {
         check_dim("input u", self.inputs, u.len())?;
         check_finite("input u", u)?;
         if !dt.is_finite() {
@@ -565,7 +566,7 @@ where
         let ws = &mut self.ws;
         let p = &self.p;
         if !self.model.writes_every_jacobian_entry() {
-            kernels::fill_zero(&mut ws.fa);
+            matrix::fill_zero(&mut ws.fa);
         }
         let (x, theta) = self.z.split_at(N);
         {
@@ -580,14 +581,14 @@ where
                 MatMut::from_column_major_slice_mut(ft, N, P),
             )?;
         }
-        if let Some(index) = kernels::first_bad(&ws.z_prior[..N]) {
+        if let Some(index) = matrix::first_bad(&ws.z_prior[..N]) {
             return Err(KalmanError::NonFinite {
                 what: "process model output f(x)",
                 index,
             });
         }
         // The general joint filter's name for a bad row of ∂f_z/∂z.
-        if let Some(index) = kernels::first_bad_row(&ws.fa) {
+        if let Some(index) = matrix::first_bad_row(&ws.fa) {
             return Err(KalmanError::NonFinite {
                 what: "process Jacobian df/dx",
                 index,
@@ -670,7 +671,7 @@ where
     /// block of `P` plus `Q_θ` if `from_prediction`); writes the filter
     /// only once nothing can fail.
     #[inline(always)]
-    fn update_from_prior<K: Madd>(
+    fn update_from_prior<K: Arithmetic>(
         &mut self,
         y: &[T],
         mask: Option<&[bool]>,
@@ -686,14 +687,14 @@ where
             let (xp, tp) = ws.z_prior.split_at(N);
             self.model.measure(xp, tp, &mut ws.yhat)?;
             check_finite("measurement model output h(x)", &ws.yhat)?;
-            kernels::fill_zero(&mut ws.h);
+            matrix::fill_zero(&mut ws.h);
             let (hx, ht) = ws.h.as_flattened_mut().split_at_mut(MM * N);
             self.model
                 .dh_dx(xp, tp, MatMut::from_column_major_slice_mut(hx, MM, N))?;
             self.model
                 .dh_dtheta(xp, tp, MatMut::from_column_major_slice_mut(ht, MM, P))?;
         }
-        if let Some(index) = kernels::first_bad_row(&ws.h) {
+        if let Some(index) = matrix::first_bad_row(&ws.h) {
             return Err(KalmanError::NonFinite {
                 what: "measurement Jacobian dh/dx",
                 index,
@@ -720,7 +721,7 @@ where
         };
         // Everything is committed: the diagnostics.
         let ws = &mut self.ws;
-        ws.s_full = Cols([[T::nan(); MM]; MM]);
+        ws.s_full = ArrayMatrix([[T::nan(); MM]; MM]);
         for b in 0..used {
             for a in 0..used {
                 ws.s_full[ws.active[b]][ws.active[a]] = ws.s0[b][a];
@@ -737,7 +738,7 @@ where
     /// `P⁺`. Returns the statistics of the configured `S` and whether the
     /// step was gated.
     #[inline(always)]
-    fn correct<K: Madd>(
+    fn correct<K: Arithmetic>(
         &mut self,
         ma: usize,
         step: u64,
@@ -1035,10 +1036,10 @@ impl<T: Scalar, const N: usize, const P: usize, const Z: usize, const MM: usize>
 /// `Kᵀ = L⁻ᵀ D⁻¹ L⁻¹ Uᵀ` into `k[..ma]` from `u[..ma]`, by forward and
 /// back substitution over whole Z-vectors (`S = L D Lᵀ`).
 #[inline(always)]
-fn gain<K: Madd, T: Scalar, const Z: usize, const MM: usize>(
+fn gain<K: Arithmetic, T: Scalar, const Z: usize, const MM: usize>(
     ma: usize,
-    l: &Cols<T, MM, MM>,
-    ld: &Cols<T, MM, MM>,
+    l: &ArrayMatrix<T, MM, MM>,
+    ld: &ArrayMatrix<T, MM, MM>,
     inv_pivot: &[T; MM],
     k: &mut [[T; Z]],
     u: &[[T; Z]],
@@ -1073,8 +1074,8 @@ fn gain<K: Madd, T: Scalar, const Z: usize, const MM: usize>(
 /// into `P` (its lower triangle is then the prior's; mirror afterwards).
 #[inline(always)]
 fn commit_prior<T: Scalar, const N: usize, const P: usize, const Z: usize>(
-    p: &mut Cols<T, Z, Z>,
-    y: &Cols<T, Z, N>,
+    p: &mut ArrayMatrix<T, Z, Z>,
+    y: &ArrayMatrix<T, Z, N>,
     q_theta: &[T; P],
 ) {
     p[..N].copy_from_slice(&y[..]);
@@ -1089,7 +1090,7 @@ fn commit_prior<T: Scalar, const N: usize, const P: usize, const Z: usize>(
 /// `start + n` are left as they are.
 #[inline(always)]
 fn compact_active<T: Scalar, const R: usize, const C: usize, const L: usize>(
-    a: &mut Cols<T, R, C>,
+    a: &mut ArrayMatrix<T, R, C>,
     start: usize,
     active: &mut [usize; L],
     all: bool,
@@ -1119,7 +1120,7 @@ fn compact_active<T: Scalar, const R: usize, const C: usize, const L: usize>(
 /// one vector and one row.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn tall_product<K: Madd, T: Scalar, const R: usize>(
+fn tall_product<K: Arithmetic, T: Scalar, const R: usize>(
     out: &mut [[T; R]],
     rows: impl Fn(usize, usize) -> (usize, usize),
     cn: usize,
@@ -1138,7 +1139,7 @@ fn tall_product<K: Madd, T: Scalar, const R: usize>(
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn tall_blocks<K: Madd, T: Scalar, const R: usize, const CH: usize, const CH1: usize>(
+fn tall_blocks<K: Arithmetic, T: Scalar, const R: usize, const CH: usize, const CH1: usize>(
     out: &mut [[T; R]],
     rows: &impl Fn(usize, usize) -> (usize, usize),
     cn: usize,
@@ -1174,7 +1175,7 @@ fn tall_blocks<K: Madd, T: Scalar, const R: usize, const CH: usize, const CH1: u
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn tall_rows<
-    K: Madd,
+    K: Arithmetic,
     T: Scalar,
     const R: usize,
     const CH: usize,

@@ -14,14 +14,14 @@
 //! addition is commutative) and the diagonal is left as it is, so all
 //! levels give the same bits.
 
-use super::kernels::Cols;
+use super::matrix::ArrayMatrix;
 use crate::Scalar;
 
 /// `(A + Aᵀ)/2` by the scalar loop over the pairs (i > j) with
 /// `i ≥ from`: the whole matrix for `from = 0`, the tail past the blocks
 /// otherwise.
 #[inline(always)]
-pub(crate) fn scalar_pairs<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>, from: usize) {
+pub(crate) fn scalar_pairs<T: Scalar, const N: usize>(a: &mut ArrayMatrix<T, N, N>, from: usize) {
     let half = T::lit(0.5);
     for i in from..N {
         for j in 0..i {
@@ -35,7 +35,7 @@ pub(crate) fn scalar_pairs<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>, fro
 /// Copies the upper triangle onto the lower one (`a[j][i] = a[i][j]` for
 /// i > j) for the rows `i ≥ from`.
 #[inline(always)]
-pub(crate) fn mirror_pairs<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>, from: usize) {
+pub(crate) fn mirror_pairs<T: Scalar, const N: usize>(a: &mut ArrayMatrix<T, N, N>, from: usize) {
     for i in from..N {
         for j in 0..i {
             a[j][i] = a[i][j];
@@ -46,7 +46,10 @@ pub(crate) fn mirror_pairs<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>, fro
 /// Copies the lower triangle onto the upper one (`a[i][j] = a[j][i]` for
 /// i > j) for the columns `i ≥ from`: [`mirror_pairs`] the other way.
 #[inline(always)]
-pub(crate) fn mirror_lower_pairs<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>, from: usize) {
+pub(crate) fn mirror_lower_pairs<T: Scalar, const N: usize>(
+    a: &mut ArrayMatrix<T, N, N>,
+    from: usize,
+) {
     for i in from..N {
         for j in 0..i {
             a[i][j] = a[j][i];
@@ -58,11 +61,11 @@ pub(crate) fn mirror_lower_pairs<T: Scalar, const N: usize>(a: &mut Cols<T, N, N
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 pub(crate) fn as_f64<T: Scalar, const N: usize>(
-    a: &mut Cols<T, N, N>,
-) -> Option<&mut Cols<f64, N, N>> {
+    a: &mut ArrayMatrix<T, N, N>,
+) -> Option<&mut ArrayMatrix<f64, N, N>> {
     if std::any::TypeId::of::<T>() == std::any::TypeId::of::<f64>() {
         // SAFETY: T is f64 (same type, so same layout).
-        Some(unsafe { &mut *(a as *mut Cols<T, N, N>).cast::<Cols<f64, N, N>>() })
+        Some(unsafe { &mut *(a as *mut ArrayMatrix<T, N, N>).cast::<ArrayMatrix<f64, N, N>>() })
     } else {
         None
     }
@@ -73,7 +76,7 @@ pub(crate) mod x86 {
     use std::arch::x86_64::*;
 
     use super::{mirror_pairs, scalar_pairs};
-    use crate::small::kernels::Cols;
+    use crate::small::matrix::ArrayMatrix;
 
     /// Transposes the 8 × 8 block whose columns are `r` (entry k of `r[c]`
     /// is row k, column c) into columns of the transpose.
@@ -125,7 +128,11 @@ pub(crate) mod x86 {
     /// # Safety
     /// As [`transpose8`].
     #[inline(always)]
-    unsafe fn load8<const N: usize>(a: &Cols<f64, N, N>, bi: usize, bj: usize) -> [__m512d; 8] {
+    unsafe fn load8<const N: usize>(
+        a: &ArrayMatrix<f64, N, N>,
+        bi: usize,
+        bj: usize,
+    ) -> [__m512d; 8] {
         // SAFETY: the caller's code has AVX-512 F.
         let mut v = [unsafe { _mm512_setzero_pd() }; 8];
         for (c, v) in v.iter_mut().enumerate() {
@@ -141,7 +148,7 @@ pub(crate) mod x86 {
     /// As [`transpose8`].
     #[inline(always)]
     unsafe fn store8<const N: usize>(
-        a: &mut Cols<f64, N, N>,
+        a: &mut ArrayMatrix<f64, N, N>,
         bi: usize,
         bj: usize,
         v: [__m512d; 8],
@@ -156,7 +163,7 @@ pub(crate) mod x86 {
     /// `(A + Aᵀ)/2` in 8 × 8 blocks (module docs).
     #[inline]
     #[target_feature(enable = "avx512f")]
-    pub(crate) fn symmetrize_avx512<const N: usize>(a: &mut Cols<f64, N, N>) {
+    pub(crate) fn symmetrize_avx512<const N: usize>(a: &mut ArrayMatrix<f64, N, N>) {
         let nb = N / 8;
         let half = _mm512_set1_pd(0.5);
         let (load, store) = (load8::<N>, store8::<N>);
@@ -194,7 +201,7 @@ pub(crate) mod x86 {
     /// # Safety
     /// As [`transpose8`]: only in code compiled with AVX-512 F.
     #[inline(always)]
-    pub(crate) unsafe fn mirror_avx512<const N: usize>(a: &mut Cols<f64, N, N>) {
+    pub(crate) unsafe fn mirror_avx512<const N: usize>(a: &mut ArrayMatrix<f64, N, N>) {
         let nb = N / 8;
         for bj in 0..nb {
             // SAFETY: the caller's code has AVX-512 F (function docs).
@@ -221,7 +228,7 @@ pub(crate) mod x86 {
     /// # Safety
     /// As [`transpose8`]: only in code compiled with AVX-512 F.
     #[inline(always)]
-    pub(crate) unsafe fn mirror_lower_avx512<const N: usize>(a: &mut Cols<f64, N, N>) {
+    pub(crate) unsafe fn mirror_lower_avx512<const N: usize>(a: &mut ArrayMatrix<f64, N, N>) {
         let nb = N / 8;
         for bj in 0..nb {
             // SAFETY: the caller's code has AVX-512 F (function docs).
@@ -262,7 +269,11 @@ pub(crate) mod x86 {
     /// The 4 × 4 block at rows 4 bi.., columns 4 bj...
     #[inline]
     #[target_feature(enable = "avx2")]
-    pub(super) fn load4<const N: usize>(a: &Cols<f64, N, N>, bi: usize, bj: usize) -> [__m256d; 4] {
+    pub(super) fn load4<const N: usize>(
+        a: &ArrayMatrix<f64, N, N>,
+        bi: usize,
+        bj: usize,
+    ) -> [__m256d; 4] {
         let mut v = [_mm256_setzero_pd(); 4];
         for (c, v) in v.iter_mut().enumerate() {
             let col = &a[4 * bj + c][4 * bi..4 * bi + 4];
@@ -275,7 +286,7 @@ pub(crate) mod x86 {
     #[inline]
     #[target_feature(enable = "avx2")]
     pub(super) fn store4<const N: usize>(
-        a: &mut Cols<f64, N, N>,
+        a: &mut ArrayMatrix<f64, N, N>,
         bi: usize,
         bj: usize,
         v: [__m256d; 4],
@@ -290,7 +301,7 @@ pub(crate) mod x86 {
     /// `(A + Aᵀ)/2` in 4 × 4 blocks (module docs).
     #[inline]
     #[target_feature(enable = "avx2")]
-    pub(crate) fn symmetrize_avx2<const N: usize>(a: &mut Cols<f64, N, N>) {
+    pub(crate) fn symmetrize_avx2<const N: usize>(a: &mut ArrayMatrix<f64, N, N>) {
         let nb = N / 4;
         let half = _mm256_set1_pd(0.5);
         let (load, store) = (load4::<N>, store4::<N>);
@@ -330,9 +341,9 @@ pub(crate) mod tests {
 
     /// A matrix with distinct, sign-mixed entries of varied exponent (also
     /// for the kernels' tests).
-    pub(crate) fn matrix<const N: usize>(seed: u64) -> Cols<f64, N, N> {
+    pub(crate) fn matrix<const N: usize>(seed: u64) -> ArrayMatrix<f64, N, N> {
         let mut s = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
-        Cols(std::array::from_fn(|_| {
+        ArrayMatrix(std::array::from_fn(|_| {
             std::array::from_fn(|_| {
                 s ^= s << 13;
                 s ^= s >> 7;
@@ -347,7 +358,7 @@ pub(crate) mod tests {
         for seed in 0..5 {
             let a = matrix::<N>(seed + 1);
             // The definition, entry by entry.
-            let want: Cols<f64, N, N> = Cols(std::array::from_fn(|j| {
+            let want: ArrayMatrix<f64, N, N> = ArrayMatrix(std::array::from_fn(|j| {
                 std::array::from_fn(|i| {
                     if i == j {
                         a[j][i]
@@ -379,7 +390,7 @@ pub(crate) mod tests {
 
     fn check_mirror<const N: usize>() {
         let a = matrix::<N>(7);
-        let want: Cols<f64, N, N> = Cols(std::array::from_fn(|j| {
+        let want: ArrayMatrix<f64, N, N> = ArrayMatrix(std::array::from_fn(|j| {
             std::array::from_fn(|i| if i > j { a[i][j] } else { a[j][i] })
         }));
         let mut s = a;
@@ -404,7 +415,7 @@ pub(crate) mod tests {
 
     fn check_mirror_lower<const N: usize>() {
         let a = matrix::<N>(9);
-        let want: Cols<f64, N, N> = Cols(std::array::from_fn(|j| {
+        let want: ArrayMatrix<f64, N, N> = ArrayMatrix(std::array::from_fn(|j| {
             std::array::from_fn(|i| if i < j { a[i][j] } else { a[j][i] })
         }));
         let mut s = a;
@@ -480,12 +491,12 @@ pub(crate) mod x86_mirror4 {
 
     use super::mirror_pairs;
     use super::x86::{load4, store4, transpose4};
-    use crate::small::kernels::Cols;
+    use crate::small::matrix::ArrayMatrix;
 
     /// The upper triangle copied onto the lower one, in 4 × 4 blocks.
     #[inline]
     #[target_feature(enable = "avx2")]
-    pub(crate) fn mirror_avx2<const N: usize>(a: &mut Cols<f64, N, N>) {
+    pub(crate) fn mirror_avx2<const N: usize>(a: &mut ArrayMatrix<f64, N, N>) {
         let nb = N / 4;
         for bj in 0..nb {
             let b = load4(a, bj, bj);
@@ -508,7 +519,7 @@ pub(crate) mod x86_mirror4 {
     /// The lower triangle copied onto the upper one, in 4 × 4 blocks.
     #[inline]
     #[target_feature(enable = "avx2")]
-    pub(crate) fn mirror_lower_avx2<const N: usize>(a: &mut Cols<f64, N, N>) {
+    pub(crate) fn mirror_lower_avx2<const N: usize>(a: &mut ArrayMatrix<f64, N, N>) {
         let nb = N / 4;
         for bj in 0..nb {
             let b = load4(a, bj, bj);

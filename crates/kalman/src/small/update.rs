@@ -26,8 +26,9 @@
 //! rows of `K`), so a gain error enters `P⁺` only to second order, as in
 //! the dense evaluation.
 
-use super::dispatch::Madd;
-use super::kernels::{Cols, Init, axpy_columns, axpy_upper, upper_fits};
+use super::kernels::{Init, axpy_columns, axpy_upper, upper_fits};
+use super::matrix::ArrayMatrix;
+use super::simd::Arithmetic;
 use crate::covariance::CovarianceUpdate;
 use crate::update::UpdateStats;
 use crate::{KalmanError, Result, Scalar};
@@ -44,20 +45,20 @@ pub struct SmallUpdate<T, const N: usize, const MM: usize> {
     /// Used rows of H as columns: `ht[a]` is row `active[a]` of H (an
     /// N-vector, first `used` columns), so that products with it run over
     /// contiguous vectors.
-    pub ht: Cols<T, N, MM>,
-    u: Cols<T, N, MM>,
+    pub ht: ArrayMatrix<T, N, MM>,
+    u: ArrayMatrix<T, N, MM>,
     /// Innovation covariance of the used components.
-    pub s: Cols<T, MM, MM>,
+    pub s: ArrayMatrix<T, MM, MM>,
     /// Unit lower factor of S (strictly lower part), `S = L D Lᵀ`.
-    l: Cols<T, MM, MM>,
+    l: ArrayMatrix<T, MM, MM>,
     /// `L D` (strictly lower part).
-    ld: Cols<T, MM, MM>,
+    ld: ArrayMatrix<T, MM, MM>,
     /// The pivots `D` and their inverses.
     pivot: [T; MM],
     inv_pivot: [T; MM],
     /// Gain columns `K[:, a]` (first `used`).
-    pub k: Cols<T, N, MM>,
-    w: Cols<T, N, MM>,
+    pub k: ArrayMatrix<T, N, MM>,
+    w: ArrayMatrix<T, N, MM>,
     /// Whether [`Self::update`] computes the NIS and ln det S (the dual
     /// EKF's parameter filter does not report them).
     stats: bool,
@@ -69,15 +70,15 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
             active: [0; MM],
             used: 0,
             d: [T::zero(); MM],
-            ht: Cols([[T::zero(); N]; MM]),
-            u: Cols([[T::zero(); N]; MM]),
-            s: Cols([[T::zero(); MM]; MM]),
-            l: Cols([[T::zero(); MM]; MM]),
-            ld: Cols([[T::zero(); MM]; MM]),
+            ht: ArrayMatrix([[T::zero(); N]; MM]),
+            u: ArrayMatrix([[T::zero(); N]; MM]),
+            s: ArrayMatrix([[T::zero(); MM]; MM]),
+            l: ArrayMatrix([[T::zero(); MM]; MM]),
+            ld: ArrayMatrix([[T::zero(); MM]; MM]),
             pivot: [T::zero(); MM],
             inv_pivot: [T::zero(); MM],
-            k: Cols([[T::zero(); N]; MM]),
-            w: Cols([[T::zero(); N]; MM]),
+            k: ArrayMatrix([[T::zero(); N]; MM]),
+            w: ArrayMatrix([[T::zero(); N]; MM]),
             stats: true,
         }
     }
@@ -114,18 +115,18 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
     /// form whatever `form` says, as on the general path.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    pub fn update<K: Madd>(
+    pub fn update<K: Arithmetic>(
         &mut self,
         what: &'static str,
         step: u64,
         x_prior: &[T; N],
-        p_prior: &Cols<T, N, N>,
-        h: &Cols<T, MM, N>,
-        r: &Cols<T, MM, MM>,
+        p_prior: &ArrayMatrix<T, N, N>,
+        h: &ArrayMatrix<T, MM, N>,
+        r: &ArrayMatrix<T, MM, MM>,
         form: CovarianceUpdate,
         frozen: Option<&[bool; N]>,
         x_post: &mut [T; N],
-        p_post: &mut Cols<T, N, N>,
+        p_post: &mut ArrayMatrix<T, N, N>,
     ) -> Result<UpdateStats<T>> {
         // The same body twice: with every component used (the common
         // case) the count is a compile-time constant and the short loops
@@ -143,19 +144,19 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
 
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn update_with<K: Madd>(
+    fn update_with<K: Arithmetic>(
         &mut self,
         ma: usize,
         what: &'static str,
         step: u64,
         x_prior: &[T; N],
-        p_prior: &Cols<T, N, N>,
-        h: &Cols<T, MM, N>,
-        r: &Cols<T, MM, MM>,
+        p_prior: &ArrayMatrix<T, N, N>,
+        h: &ArrayMatrix<T, MM, N>,
+        r: &ArrayMatrix<T, MM, MM>,
         form: CovarianceUpdate,
         frozen: Option<&[bool; N]>,
         x_post: &mut [T; N],
-        p_post: &mut Cols<T, N, N>,
+        p_post: &mut ArrayMatrix<T, N, N>,
     ) -> Result<UpdateStats<T>> {
         self.innovation_covariance::<K>(ma, p_prior, h, r)?;
         self.factor(ma, what, step)?;
@@ -172,12 +173,12 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
     /// Phase 1: gathers the used rows of H, `U = P⁻ Hᵀ` and
     /// `S = H U + R`; errors if S is not finite.
     #[inline(always)]
-    pub fn innovation_covariance<K: Madd>(
+    pub fn innovation_covariance<K: Arithmetic>(
         &mut self,
         ma: usize,
-        p_prior: &Cols<T, N, N>,
-        h: &Cols<T, MM, N>,
-        r: &Cols<T, MM, MM>,
+        p_prior: &ArrayMatrix<T, N, N>,
+        h: &ArrayMatrix<T, MM, N>,
+        r: &ArrayMatrix<T, MM, MM>,
     ) -> Result<()> {
         for a in 0..ma {
             let row = self.active[a];
@@ -281,7 +282,7 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
     /// `form`, or Joseph when a component is frozen (as on the general
     /// path: the standard form needs the optimal gain).
     #[inline(always)]
-    pub fn gain<K: Madd>(
+    pub fn gain<K: Arithmetic>(
         &mut self,
         ma: usize,
         form: CovarianceUpdate,
@@ -330,14 +331,14 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
 
     /// Phase 4: `x⁺`, `P⁺` in `form` and the statistics.
     #[inline(always)]
-    pub fn posterior<K: Madd>(
+    pub fn posterior<K: Arithmetic>(
         &mut self,
         ma: usize,
         x_prior: &[T; N],
-        p_prior: &Cols<T, N, N>,
+        p_prior: &ArrayMatrix<T, N, N>,
         form: CovarianceUpdate,
         x_post: &mut [T; N],
-        p_post: &mut Cols<T, N, N>,
+        p_post: &mut ArrayMatrix<T, N, N>,
     ) -> UpdateStats<T> {
         *x_post = *x_prior;
         if ma == 0 {
@@ -455,7 +456,7 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
 
     /// Scatters the used block of S into a full `MM × MM` matrix, NaN
     /// elsewhere.
-    pub fn scatter_s(&self, s_full: &mut Cols<T, MM, MM>) {
+    pub fn scatter_s(&self, s_full: &mut ArrayMatrix<T, MM, MM>) {
         for col in s_full.iter_mut() {
             for v in col.iter_mut() {
                 *v = T::nan();

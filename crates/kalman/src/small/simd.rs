@@ -14,11 +14,11 @@
 //! bits; a filter keeps its level for its life, so a restored checkpoint
 //! resumes bit for bit on the same machine.
 
-use super::kernels::Cols;
+use super::matrix::ArrayMatrix;
 #[cfg(target_arch = "x86_64")]
 use super::symmetrize::as_f64;
 use super::symmetrize::{mirror_lower_pairs, mirror_pairs, scalar_pairs};
-use crate::Scalar;
+use crate::{KalmanError, Result, Scalar};
 
 /// The instruction-set level a fixed-size filter runs its step with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -77,6 +77,18 @@ impl SimdLevel {
     }
 }
 
+/// Errors unless this CPU supports `level`.
+pub(crate) fn check_level(level: SimdLevel) -> Result<()> {
+    if level.is_supported() {
+        Ok(())
+    } else {
+        Err(KalmanError::InvalidConfig {
+            field: "simd_level",
+            message: format!("this CPU does not support `{}`", level.name()),
+        })
+    }
+}
+
 /// How the kernels form `a·b + c` (fused where the level has FMA), the
 /// vector width in `f64` lanes the kernels block their loops for, and the
 /// kernels written with the level's intrinsics.
@@ -84,20 +96,20 @@ impl SimdLevel {
 /// `Fused256` and `Fused512` are only used inside the step copies compiled
 /// for their features (`#[target_feature]`), which run only on a CPU that
 /// has them ([`SimdLevel`]): their intrinsic kernels rely on that.
-pub trait Madd {
+pub trait Arithmetic {
     /// `f64` lanes of one vector register.
     const LANES: usize;
     fn madd<T: Scalar>(a: T, b: T, c: T) -> T;
     /// `A ← (A + Aᵀ)/2` (`symmetrize.rs`).
-    fn symmetrize<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+    fn symmetrize<T: Scalar, const N: usize>(a: &mut ArrayMatrix<T, N, N>) {
         scalar_pairs(a, 0);
     }
     /// The upper triangle of `A` copied onto the lower one.
-    fn mirror_upper<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+    fn mirror_upper<T: Scalar, const N: usize>(a: &mut ArrayMatrix<T, N, N>) {
         mirror_pairs(a, 0);
     }
     /// The lower triangle of `A` copied onto the upper one.
-    fn mirror_lower<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+    fn mirror_lower<T: Scalar, const N: usize>(a: &mut ArrayMatrix<T, N, N>) {
         mirror_lower_pairs(a, 0);
     }
 }
@@ -109,7 +121,7 @@ pub(crate) struct Fused256;
 /// Fused multiply–add on 512-bit vectors (AVX-512).
 pub(crate) struct Fused512;
 
-impl Madd for Plain {
+impl Arithmetic for Plain {
     const LANES: usize = 2;
     #[inline(always)]
     fn madd<T: Scalar>(a: T, b: T, c: T) -> T {
@@ -117,14 +129,14 @@ impl Madd for Plain {
     }
 }
 
-impl Madd for Fused256 {
+impl Arithmetic for Fused256 {
     const LANES: usize = 4;
     #[inline(always)]
     fn madd<T: Scalar>(a: T, b: T, c: T) -> T {
         num_traits::Float::mul_add(a, b, c)
     }
     #[inline(always)]
-    fn symmetrize<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+    fn symmetrize<T: Scalar, const N: usize>(a: &mut ArrayMatrix<T, N, N>) {
         #[cfg(target_arch = "x86_64")]
         if let Some(a) = as_f64(a) {
             // SAFETY: this level runs only where AVX2 is present (trait
@@ -135,7 +147,7 @@ impl Madd for Fused256 {
         scalar_pairs(a, 0);
     }
     #[inline(always)]
-    fn mirror_upper<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+    fn mirror_upper<T: Scalar, const N: usize>(a: &mut ArrayMatrix<T, N, N>) {
         #[cfg(target_arch = "x86_64")]
         if let Some(a) = as_f64(a) {
             // SAFETY: as for `symmetrize`.
@@ -145,7 +157,7 @@ impl Madd for Fused256 {
         mirror_pairs(a, 0);
     }
     #[inline(always)]
-    fn mirror_lower<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+    fn mirror_lower<T: Scalar, const N: usize>(a: &mut ArrayMatrix<T, N, N>) {
         #[cfg(target_arch = "x86_64")]
         if let Some(a) = as_f64(a) {
             // SAFETY: as for `symmetrize`.
@@ -156,14 +168,14 @@ impl Madd for Fused256 {
     }
 }
 
-impl Madd for Fused512 {
+impl Arithmetic for Fused512 {
     const LANES: usize = 8;
     #[inline(always)]
     fn madd<T: Scalar>(a: T, b: T, c: T) -> T {
         num_traits::Float::mul_add(a, b, c)
     }
     #[inline(always)]
-    fn symmetrize<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+    fn symmetrize<T: Scalar, const N: usize>(a: &mut ArrayMatrix<T, N, N>) {
         #[cfg(target_arch = "x86_64")]
         if let Some(a) = as_f64(a) {
             // SAFETY: this level runs only where AVX-512 F is present
@@ -174,7 +186,7 @@ impl Madd for Fused512 {
         scalar_pairs(a, 0);
     }
     #[inline(always)]
-    fn mirror_upper<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+    fn mirror_upper<T: Scalar, const N: usize>(a: &mut ArrayMatrix<T, N, N>) {
         #[cfg(target_arch = "x86_64")]
         if let Some(a) = as_f64(a) {
             // SAFETY: as for `symmetrize`.
@@ -184,7 +196,7 @@ impl Madd for Fused512 {
         mirror_pairs(a, 0);
     }
     #[inline(always)]
-    fn mirror_lower<T: Scalar, const N: usize>(a: &mut Cols<T, N, N>) {
+    fn mirror_lower<T: Scalar, const N: usize>(a: &mut ArrayMatrix<T, N, N>) {
         #[cfg(target_arch = "x86_64")]
         if let Some(a) = as_f64(a) {
             // SAFETY: as for `symmetrize`.
