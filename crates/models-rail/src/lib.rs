@@ -25,6 +25,7 @@ pub mod contact;
 pub mod error;
 pub mod estimator;
 pub mod profile;
+pub(crate) mod scalar_search;
 pub mod simulator;
 pub mod track;
 pub mod vehicle;

@@ -8,8 +8,8 @@
 //! symmetric wheelset (Δr odd) c = 0.
 
 use super::delta_r::{DeltaRFunction, Equilibrium};
-use crate::contact::numeric::brent_root;
 use crate::error::{RailError, Result};
+use crate::scalar_search::brent_root;
 
 /// The harmonic linearisation at one amplitude.
 #[derive(Clone, Copy, Debug, PartialEq)]

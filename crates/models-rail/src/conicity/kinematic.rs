@@ -34,8 +34,8 @@
 //! never formed as a difference of nearly equal numbers.
 
 use super::delta_r::{DeltaRFunction, Equilibrium};
-use crate::contact::numeric::brent_root;
 use crate::error::{RailError, Result};
+use crate::scalar_search::brent_root;
 
 /// Gauss–Legendre nodes and weights on [−1, 1], 5 points.
 const GL5: [(f64, f64); 5] = [

@@ -12,10 +12,10 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use super::numeric::brent_min;
 use super::solver::WheelSide;
 use crate::error::{RailError, Result};
 use crate::profile::{Profile, Rail60E1, S1002};
+use crate::scalar_search::brent_min;
 
 /// Track and wheelset dimensions (defaults: DESIGN.md §4 and §6).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

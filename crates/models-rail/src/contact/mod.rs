@@ -19,7 +19,6 @@
 
 mod assembly;
 pub mod creep;
-pub(crate) mod numeric;
 mod solver;
 mod sweep;
 mod table;

@@ -14,8 +14,8 @@ use serde::{Deserialize, Serialize};
 
 use super::assembly::{Side, TrackAssembly, WHEEL_SCAN_MM};
 use super::creep::HertzContactInput;
-use super::numeric::{brent_min, brent_root};
 use crate::error::{RailError, Result};
+use crate::scalar_search::{brent_min, brent_root};
 
 /// Wheel points that fall beyond the rail's running surface get this gap
 /// (mm) so that the minimiser steers away from them.

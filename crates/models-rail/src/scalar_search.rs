@@ -1,6 +1,8 @@
-//! Small scalar solvers shared by the contact and conicity code: Brent's
-//! root finder and Brent's minimiser (R. P. Brent, *Algorithms for
-//! Minimization without Derivatives*, 1973, chapters 4 and 5).
+//! Root and minimum of a function of one variable: Brent's root finder and
+//! Brent's minimiser (R. P. Brent, *Algorithms for Minimization without
+//! Derivatives*, 1973, chapters 4 and 5), used by the contact solution and
+//! the conicity methods alike (a module of its own so that neither of
+//! those imports the other for them).
 
 /// Root of `f` in the bracket [a, b] (f(a), f(b) of opposite sign or zero)
 /// to within `tol` in x. Returns `None` if the bracket is invalid or `f`
