@@ -12,7 +12,7 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use super::solver::WheelSide;
+use super::wheel_side::WheelSide;
 use crate::error::{RailError, Result};
 use crate::profile::{Profile, Rail60E1, S1002};
 use crate::scalar_search::brent_min;

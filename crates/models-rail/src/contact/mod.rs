@@ -22,9 +22,11 @@ pub mod creep;
 mod solver;
 mod sweep;
 mod table;
+mod wheel_side;
 
 pub use assembly::{AssemblyParameters, TrackAssembly};
 pub use creep::{CreepCoefficients, HertzContact, HertzContactInput, nominal_creep_coefficients};
-pub use solver::{ContactSolution, SecondaryContact, WheelRailContact, WheelSide};
+pub use solver::{ContactSolution, SecondaryContact, WheelRailContact};
 pub use sweep::{ContactJump, ContactSweep, SweepOptions};
 pub use table::{ContactTable, DELTA_GAMMA_COLUMN};
+pub use wheel_side::WheelSide;

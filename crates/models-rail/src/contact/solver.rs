@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use super::assembly::{Side, TrackAssembly, WHEEL_SCAN_MM};
 use super::creep::HertzContactInput;
+use super::wheel_side::WheelSide;
 use crate::error::{RailError, Result};
 use crate::scalar_search::{brent_min, brent_root};
 
@@ -28,16 +29,6 @@ const CANDIDATE_BAND_MM: f64 = 0.05;
 const DISTINCT_CONTACT_MM: f64 = 1.0;
 /// Largest roll angle searched, rad (flange climbing stays below 0.03).
 const MAX_ROLL_RAD: f64 = 0.2;
-
-/// Which wheel/rail pair.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum WheelSide {
-    /// The +y side (DESIGN.md §2).
-    Right,
-    /// The −y side.
-    Left,
-}
 
 /// The contact point of one wheel on its rail.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -3,7 +3,8 @@
 use serde::{Deserialize, Serialize};
 
 use super::assembly::TrackAssembly;
-use super::solver::{ContactSolution, WheelSide};
+use super::solver::ContactSolution;
+use super::wheel_side::WheelSide;
 use crate::conicity::DeltaRFunction;
 use crate::error::{RailError, Result};
 
