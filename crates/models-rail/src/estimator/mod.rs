@@ -20,6 +20,7 @@ pub mod record_filter;
 pub mod record_offset;
 pub mod run;
 pub mod service;
+mod setup;
 pub mod speed_from_distance;
 mod step_table;
 pub mod track_input;
@@ -41,6 +42,7 @@ pub use profile_functional::Reported;
 pub use record_offset::{
     OFFSET_SIGNIFICANCE, OffsetFound, OffsetSample, OffsetSearch, search_record_offset,
 };
-pub use run::{ConicityEstimator, EstimatorSetup, StepEstimate};
+pub use run::{ConicityEstimator, StepEstimate};
+pub use setup::EstimatorSetup;
 pub use speed_from_distance::{SPEED_WINDOW_S, SpeedFromDistance};
 pub use track_input::{AlignmentRecord, RecordErrorModel};

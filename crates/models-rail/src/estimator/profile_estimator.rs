@@ -44,7 +44,7 @@ use super::profile_functional::{
 };
 use super::profile_model::{KnotGrid, ProfileConicityModel, ProfileLayout};
 use super::profile_prior::{CONSIDERED_NUISANCE, ESTIMATED_NUISANCE, nuisance_order, prior};
-use super::run::{
+use super::setup::{
     EstimatorSetup, initial_variances, process_noise_diagonal, push_wheelset_innovations,
 };
 use crate::vehicle::State;

@@ -12,7 +12,8 @@ use super::config::{EstimatorConfig, TrackGeometry};
 use super::experiment::{RunFailure, SimulatedRun};
 use super::profile_config::ContactModel;
 use super::profile_estimator::WheelsetProfile;
-use super::run::{ConicityEstimator, EstimatorSetup};
+use super::run::ConicityEstimator;
+use super::setup::EstimatorSetup;
 use crate::simulator::Scenario;
 use crate::{RailError, Result};
 
