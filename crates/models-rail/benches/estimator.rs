@@ -3,12 +3,12 @@
 //! - `rail_step/{dekf,dekf-recurrent,jekf}[+aq]/{rk4,euler}`: one
 //!   `ConicityEstimator::step_with_alignment` (16 states, exact track
 //!   geometry, 4 sensors, 2 conicities) as the tool runs it — the fast
-//!   filter (`estimator::fast` on `kalman::small`, at the detected SIMD
+//!   filter (`estimator::fast_model` on `kalman::small`, at the detected SIMD
 //!   level) plus the estimator's excitation gate, divergence monitors and
 //!   output;
 //! - `rail_filter/{fast,general}/{dekf,dekf-recurrent,jekf}/{rk4,euler}`:
 //!   the bare filter step on both paths with one configuration: `fast` is
-//!   what `estimator::fast` builds (fixed-size filter on
+//!   what `estimator::filter_factory` builds (fixed-size filter on
 //!   `FastConicityModel`), `general` the faer filters on the generic
 //!   `DiscreteModel` wrapper — the ratio of the two is the fast path's gain.
 //!
@@ -25,7 +25,7 @@ use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use kalman::{Bounds, DualEkf, DualEkfConfig, JointEkf, JointEkfConfig, ParamJacobianMode, diag};
-use models_rail::estimator::fast::{self, BoxedFilter};
+use models_rail::estimator::filter_factory::{self, BoxedFilter};
 use models_rail::estimator::{
     AlignmentModel, ConicityEstimator, ConicityModel, ContactModel, DiscreteModel, Discretisation,
     EstimatorConfig, EstimatorSetup, FilterKind, RailParameterProcess, TrackGeometry,
@@ -200,14 +200,20 @@ fn bench(c: &mut Criterion) {
             for path in ["fast", "general"] {
                 let make = || -> BoxedFilter {
                     match (path, mode) {
-                        ("fast", Some(mode)) => {
-                            fast::dual_filter(model(how), process(), dual_config(mode), 1e-3)
-                                .expect("filter")
-                        }
-                        ("fast", None) => {
-                            fast::joint_filter(model(how), process(), joint_config(), 1e-3)
-                                .expect("filter")
-                        }
+                        ("fast", Some(mode)) => filter_factory::dual_filter(
+                            model(how),
+                            process(),
+                            dual_config(mode),
+                            1e-3,
+                        )
+                        .expect("filter"),
+                        ("fast", None) => filter_factory::joint_filter(
+                            model(how),
+                            process(),
+                            joint_config(),
+                            1e-3,
+                        )
+                        .expect("filter"),
                         (_, Some(mode)) => Box::new(
                             DualEkf::with_parameter_process(
                                 model(how),

@@ -22,7 +22,7 @@ use kalman::discretize::{ContinuousJacobian, ContinuousParamJacobian};
 use kalman::faer::Mat;
 use kalman::small::SmallDualEkf;
 use kalman::{Bounds, DualEkf, DualEkfConfig, ParamJacobianMode, diag};
-use models_rail::estimator::fast::FastConicityModel;
+use models_rail::estimator::fast_model::FastConicityModel;
 use models_rail::estimator::{
     AlignmentModel, ConicityModel, DiscreteModel, Discretisation, RailParameterProcess,
 };

@@ -25,7 +25,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use kalman::{Bounds, DualEkfConfig, ParamJacobianMode, diag};
-use models_rail::estimator::fast;
+use models_rail::estimator::filter_factory;
 use models_rail::estimator::{
     AlignmentModel, ConicityModel, DiscreteModel, Discretisation, RailParameterProcess,
 };
@@ -102,8 +102,12 @@ fn main() -> Result<(), Box<dyn Error>> {
                 ConicityModel::new(&scenario.vehicle, scenario.speed_mps, AlignmentModel::Input)?,
                 how,
             );
-            let mut filter =
-                fast::dual_filter(model, RailParameterProcess::Constant, config(mode), 1e-3)?;
+            let mut filter = filter_factory::dual_filter(
+                model,
+                RailParameterProcess::Constant,
+                config(mode),
+                1e-3,
+            )?;
             for (y, a) in &data[..WARM] {
                 filter.step(a, 1e-3, y)?;
             }

@@ -16,7 +16,8 @@ use kalman::{
     NisWindowConfig, NoiseAdaptation, ParamJacobianMode, ParameterEstimator, Process,
     ProcessJacobian, ProcessParamJacobian, diag,
 };
-use models_rail::estimator::fast::{self, FastConicityModel};
+use models_rail::estimator::fast_model::FastConicityModel;
+use models_rail::estimator::filter_factory;
 use models_rail::estimator::{
     AlignmentModel, ConicityModel, DiscreteModel, Discretisation, RailParameterProcess,
 };
@@ -396,7 +397,7 @@ fn whole_runs_agree_from_a_well_conditioned_start() {
     let discrete = || DiscreteModel::new(model(AlignmentModel::Input), Discretisation::Rk4);
     for mode in [ParamJacobianMode::Static, ParamJacobianMode::Recurrent] {
         let config = small_p0(dual_config(n, mode, NoiseAdaptation::Fixed));
-        let mut fast = fast::dual_filter(
+        let mut fast = filter_factory::dual_filter(
             discrete(),
             RailParameterProcess::Constant,
             config.clone(),
@@ -410,7 +411,7 @@ fn whole_runs_agree_from_a_well_conditioned_start() {
     }
     let mut config = joint_config(n);
     config.p_x0 = diag(&vec![1e-4; n]);
-    let mut fast = fast::joint_filter(
+    let mut fast = filter_factory::joint_filter(
         discrete(),
         RailParameterProcess::Constant,
         config.clone(),
@@ -474,9 +475,9 @@ fn hook_checks<const N: usize, const Z: usize>(
     dual.p_x0 = diag(&vec![1e-4; N]);
     let mut joint = joint_config(N);
     joint.p_x0 = diag(&vec![1e-4; N]);
-    let mut hooked: [fast::BoxedFilter; 2] = [
-        fast::dual_filter(discrete(), constant(), dual.clone(), 1e-3).unwrap(),
-        fast::joint_filter(discrete(), constant(), joint.clone(), 1e-3).unwrap(),
+    let mut hooked: [filter_factory::BoxedFilter; 2] = [
+        filter_factory::dual_filter(discrete(), constant(), dual.clone(), 1e-3).unwrap(),
+        filter_factory::joint_filter(discrete(), constant(), joint.clone(), 1e-3).unwrap(),
     ];
     let mut by_hand: [Box<dyn ParameterEstimator<f64>>; 2] = [
         Box::new(

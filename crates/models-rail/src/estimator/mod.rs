@@ -7,7 +7,8 @@
 pub mod config;
 pub mod discrete;
 pub mod experiment;
-pub mod fast;
+pub mod fast_model;
+pub mod filter_factory;
 pub mod model;
 pub mod paper;
 pub mod parameter_process;

@@ -207,14 +207,14 @@ impl LinearEstimator {
                     .with_bounds(bounds)
                     .with_noise_adaptation(adaptation);
                 c.nis_window = window;
-                super::fast::dual_filter(model, process, c, dt)?
+                super::filter_factory::dual_filter(model, process, c, dt)?
             }
             FilterKind::Jekf => {
                 let mut c = JointEkfConfig::new(x0, p_x0, q_x, r, theta0, p_theta0, q_theta)
                     .with_bounds(bounds)
                     .with_noise_adaptation(adaptation);
                 c.nis_window = window;
-                super::fast::joint_filter(model, process, c, dt)?
+                super::filter_factory::joint_filter(model, process, c, dt)?
             }
         };
         Ok(Self {

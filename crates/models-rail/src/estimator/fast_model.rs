@@ -38,26 +38,20 @@
 //! both Jacobians against the generic wrappers to 1e-12 and whole filter
 //! runs against the general path.
 //!
-//! [`dual_filter`] and [`joint_filter`] build the filters the
-//! [`ConicityEstimator`](super::ConicityEstimator) runs: the fixed-size
-//! ones on the tabulated fast model for the 16- and 18-state models, the
-//! general faer ones otherwise.
+//! The filters on it are built in
+//! [`filter_factory`](super::filter_factory).
 
 use faer::{Mat, MatMut};
 use kalman::discretize::{ContinuousJacobian, ContinuousParamJacobian};
-use kalman::small::{SmallDualEkf, SmallJointEkf};
 use kalman::{
-    Dims, DualEkf, DualEkfConfig, JointEkf, JointEkfConfig, Measurement, MeasurementJacobian,
-    MeasurementParamJacobian, ParameterEstimator, Process, ProcessJacobian, ProcessParamJacobian,
-    Result as KResult,
+    Dims, Measurement, MeasurementJacobian, MeasurementParamJacobian, Process, ProcessJacobian,
+    ProcessParamJacobian, Result as KResult,
 };
 
 use super::config::Discretisation;
-use super::discrete::DiscreteModel;
 use super::model::{AlignmentModel, ConicityModel, N_MEASUREMENTS, alignment_error_index};
-use super::parameter_process::RailParameterProcess;
 use super::step_table::StepTable;
-use crate::vehicle::{N_STATES, State};
+use crate::vehicle::State;
 use crate::{RailError, Result};
 
 const DPSIW: [usize; 2] = [State::DPSIW1 as usize, State::DPSIW2 as usize];
@@ -67,13 +61,10 @@ const YW: [usize; 2] = [State::YW1 as usize, State::YW2 as usize];
 /// 70 of 256, 80 of 324 with the record-error states).
 const MAX_NONZEROS: usize = 160;
 
-/// A boxed filter as the estimator holds it.
-pub type BoxedFilter = Box<dyn ParameterEstimator<f64> + Send>;
-
 /// The discretised [`ConicityModel`] with `N` states (16, or 18 with the
 /// record-error states), exploiting the structure of A (module docs).
 ///
-/// It implements the `kalman` model traits like [`DiscreteModel`] and gives
+/// It implements the `kalman` model traits like [`DiscreteModel`](super::DiscreteModel) and gives
 /// the same values to rounding.
 ///
 /// Its methods are `inline(always)`, to be compiled into the vector code
@@ -88,7 +79,7 @@ pub type BoxedFilter = Box<dyn ParameterEstimator<f64> + Send>;
 /// ```
 /// use kalman::{Process, ProcessJacobian};
 /// use kalman::faer::Mat;
-/// use models_rail::estimator::fast::FastConicityModel;
+/// use models_rail::estimator::fast_model::FastConicityModel;
 /// use models_rail::estimator::{AlignmentModel, ConicityModel, Discretisation, DiscreteModel};
 /// use models_rail::vehicle::VehicleParams;
 /// let p = VehicleParams::design_default()?;
@@ -307,7 +298,7 @@ impl<const N: usize> FastConicityModel<N> {
     ///
     /// # Example
     /// ```
-    /// use models_rail::estimator::fast::FastConicityModel;
+    /// use models_rail::estimator::fast_model::FastConicityModel;
     /// use models_rail::estimator::{AlignmentModel, ConicityModel, Discretisation};
     /// use models_rail::vehicle::VehicleParams;
     /// let p = VehicleParams::design_default()?;
@@ -830,78 +821,5 @@ impl<const N: usize> MeasurementParamJacobian<f64> for FastConicityModel<N> {
     #[inline(always)]
     fn dh_dtheta(&self, _x: &[f64], _theta: &[f64], _h: MatMut<'_, f64>) -> KResult<()> {
         Ok(())
-    }
-}
-
-/// The estimator's dual EKF on `model`: the fixed-size filter for the 16-
-/// and 18-state models, on the fast model tabulated for the sample period
-/// `step_s` (s; [`FastConicityModel::with_step`]), the general one
-/// otherwise (same configuration, same results to rounding).
-///
-/// # Errors
-/// Filter construction errors, as [`DualEkf::with_parameter_process`];
-/// a `step_s` that is not finite and positive.
-pub fn dual_filter(
-    model: DiscreteModel,
-    process: RailParameterProcess,
-    config: DualEkfConfig<f64>,
-    step_s: f64,
-) -> Result<BoxedFilter> {
-    let how = discretisation(&model);
-    Ok(match model.continuous().state_dim() {
-        N_STATES => Box::new(
-            SmallDualEkf::<_, _, _, N_STATES, 2, N_MEASUREMENTS>::with_parameter_process(
-                FastConicityModel::<N_STATES>::new(model.continuous(), how)?.with_step(step_s)?,
-                process,
-                config,
-            )?,
-        ),
-        18 => Box::new(
-            SmallDualEkf::<_, _, _, 18, 2, N_MEASUREMENTS>::with_parameter_process(
-                FastConicityModel::<18>::new(model.continuous(), how)?.with_step(step_s)?,
-                process,
-                config,
-            )?,
-        ),
-        _ => Box::new(DualEkf::with_parameter_process(model, process, config)?),
-    })
-}
-
-/// The estimator's joint EKF on `model`, fixed-size for 16 and 18 states
-/// (the fast model tabulated for the sample period `step_s`, s).
-///
-/// # Errors
-/// Filter construction errors, as [`JointEkf::with_parameter_process`];
-/// a `step_s` that is not finite and positive.
-pub fn joint_filter(
-    model: DiscreteModel,
-    process: RailParameterProcess,
-    config: JointEkfConfig<f64>,
-    step_s: f64,
-) -> Result<BoxedFilter> {
-    let how = discretisation(&model);
-    Ok(match model.continuous().state_dim() {
-        N_STATES => Box::new(
-            SmallJointEkf::<_, _, _, N_STATES, 2, 18, N_MEASUREMENTS>::with_parameter_process(
-                FastConicityModel::<N_STATES>::new(model.continuous(), how)?.with_step(step_s)?,
-                process,
-                config,
-            )?,
-        ),
-        18 => Box::new(
-            SmallJointEkf::<_, _, _, 18, 2, 20, N_MEASUREMENTS>::with_parameter_process(
-                FastConicityModel::<18>::new(model.continuous(), how)?.with_step(step_s)?,
-                process,
-                config,
-            )?,
-        ),
-        _ => Box::new(JointEkf::with_parameter_process(model, process, config)?),
-    })
-}
-
-fn discretisation(model: &DiscreteModel) -> Discretisation {
-    match model {
-        DiscreteModel::Euler(_) => Discretisation::Euler,
-        DiscreteModel::Rk4(_) => Discretisation::Rk4,
     }
 }
