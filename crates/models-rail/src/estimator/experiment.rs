@@ -7,7 +7,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use super::config::{EstimatorConfig, TrackGeometry};
-use super::run::ConicityEstimator;
+use super::conicity_estimator::ConicityEstimator;
 use super::setup::EstimatorSetup;
 use super::track_input::AlignmentRecord;
 use crate::conicity::{ConicityFunction, Method, nonlinearity_parameter};

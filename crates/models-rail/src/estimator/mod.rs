@@ -5,6 +5,7 @@
 //! `exact`, `recorded`).
 
 pub mod config;
+pub mod conicity_estimator;
 pub mod discrete;
 pub mod experiment;
 pub mod fast_model;
@@ -19,7 +20,6 @@ pub mod profile_model;
 pub mod profile_prior;
 pub mod record_filter;
 pub mod record_offset;
-pub mod run;
 pub mod service;
 mod setup;
 pub mod speed_from_distance;
@@ -30,6 +30,7 @@ pub use config::{
     Discretisation, EstimatorConfig, FilterKind, InitialCovariance, ParameterPrediction,
     ProcessNoise, RecordFilter, SensorNoiseModel, TrackGeometry,
 };
+pub use conicity_estimator::{ConicityEstimator, StepEstimate};
 pub use discrete::DiscreteModel;
 pub use experiment::{
     RunFailure, RunMetrics, RunOutput, SeriesRow, SimulatedRun, nominal_contact, run_estimation,
@@ -43,7 +44,6 @@ pub use profile_functional::Reported;
 pub use record_offset::{
     OFFSET_SIGNIFICANCE, OffsetFound, OffsetSample, OffsetSearch, search_record_offset,
 };
-pub use run::{ConicityEstimator, StepEstimate};
 pub use setup::EstimatorSetup;
 pub use speed_from_distance::{SPEED_WINDOW_S, SpeedFromDistance};
 pub use track_input::{AlignmentRecord, RecordErrorModel};

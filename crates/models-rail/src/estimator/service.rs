@@ -9,10 +9,10 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use super::config::{EstimatorConfig, TrackGeometry};
+use super::conicity_estimator::ConicityEstimator;
 use super::experiment::{RunFailure, SimulatedRun};
 use super::profile_config::ContactModel;
 use super::profile_estimator::WheelsetProfile;
-use super::run::ConicityEstimator;
 use super::setup::EstimatorSetup;
 use crate::simulator::Scenario;
 use crate::{RailError, Result};
