@@ -21,8 +21,8 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use models_rail::estimator::SeriesRow;
-use models_rail::estimator::paper::{PaperPlan, PlannedConfig, RunGroup, RunSummary};
+use models_rail::study::SeriesRow;
+use models_rail::study::paper::{PaperPlan, PlannedConfig, RunGroup, RunSummary};
 use serde::Serialize;
 
 use crate::error::{Result, ToolError};
@@ -214,7 +214,7 @@ pub fn write_all(
         written.push(write_series_csv(&path, rows)?);
     }
     let json = SummaryJson {
-        np_scenario: models_rail::estimator::paper::NP_SCENARIO,
+        np_scenario: models_rail::study::paper::NP_SCENARIO,
         scenarios: plan
             .scenarios
             .iter()

@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use models_rail::estimator::profile_functional::CURVE_AMPLITUDES_MM;
-use models_rail::estimator::service::{ServiceCase, ServiceMetrics, ServiceOutput};
+use models_rail::study::service::{ServiceCase, ServiceMetrics, ServiceOutput};
 use serde::Serialize;
 
 use crate::error::{Result, ToolError};
@@ -134,10 +134,9 @@ pub fn summarise(runs: &[ServiceRun], duration_s: f64) -> Vec<CaseSummary> {
             .map(|i| {
                 let w: Vec<_> = ok.iter().map(|m| &m.wheelsets[i]).collect();
                 let n = w.len().max(1) as f64;
-                let frac =
-                    |f: &dyn Fn(&&models_rail::estimator::service::WheelsetMetrics) -> bool| {
-                        w.iter().filter(|x| f(x)).count() as f64 / n
-                    };
+                let frac = |f: &dyn Fn(&&models_rail::study::service::WheelsetMetrics) -> bool| {
+                    w.iter().filter(|x| f(x)).count() as f64 / n
+                };
                 CaseWheelset {
                     wheelset: i + 1,
                     truth: w.first().map_or(f64::NAN, |x| x.truth),

@@ -7,12 +7,12 @@ use std::process::{Command, Output};
 
 use models_rail::conicity::{ConicityCurve, Method, nonlinearity_parameter, tan_gamma_e};
 use models_rail::contact::{AssemblyParameters, ContactSweep, SweepOptions, TrackAssembly};
-use models_rail::estimator::paper::{self, PlanOptions, RunGroup, is_added_scenario, paper_plan};
 use models_rail::estimator::{
     AlignmentRecord, ConicityEstimator, ContactModel, EstimatorConfig, EstimatorSetup,
-    SimulatedRun, nominal_contact, run_on,
 };
 use models_rail::simulator::Scenario;
+use models_rail::study::paper::{self, PlanOptions, RunGroup, is_added_scenario, paper_plan};
+use models_rail::study::{SimulatedRun, nominal_contact, run_on};
 use models_rail::vehicle::stability::{CriticalSpeedSearch, critical_speed_mps};
 use models_rail::vehicle::{N_STATES, State, VehicleParams};
 use serde_json::Value;

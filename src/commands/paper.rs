@@ -1,5 +1,5 @@
 //! `conicity paper`: the paper's scenarios with every planned estimator
-//! ([`models_rail::estimator::paper::paper_plan`]), in parallel over
+//! ([`models_rail::study::paper::paper_plan`]), in parallel over
 //! (scenario, seed) units — one simulation each, shared by every
 //! configuration of that scenario — with a progress bar; then the
 //! per-configuration time series (seed 1), `summary.json`, `summary.md`,
@@ -9,10 +9,8 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use models_rail::conicity::ConicityFunction;
-use models_rail::estimator::paper::{PaperPlan, PlanOptions, RunSummary, paper_plan, tuning_of};
-use models_rail::estimator::{
-    RunMetrics, RunOutput, SeriesRow, SimulatedRun, nominal_contact, run_on,
-};
+use models_rail::study::paper::{PaperPlan, PlanOptions, RunSummary, paper_plan, tuning_of};
+use models_rail::study::{RunMetrics, RunOutput, SeriesRow, SimulatedRun, nominal_contact, run_on};
 use rayon::prelude::*;
 
 use super::{emit, usage};
@@ -21,7 +19,7 @@ use crate::error::{Result, ToolError};
 use crate::paper_report::{self, Failure};
 use crate::service_report::{self, ServiceRun};
 use models_rail::estimator::EstimatorConfig;
-use models_rail::estimator::service::{ANNEX_E_DIR, ServiceCase, run_service};
+use models_rail::study::service::{ANNEX_E_DIR, ServiceCase, run_service};
 
 /// Every how many samples the time series keeps a row (1 kHz → 20 Hz).
 pub const SERIES_DECIMATION: usize = 50;

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use models_rail::estimator::experiment::CONVERGENCE_BAND;
+use models_rail::study::experiment::CONVERGENCE_BAND;
 
 use super::manifest::ManifestRow;
 use super::trend::TrendRow;

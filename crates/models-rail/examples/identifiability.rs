@@ -9,11 +9,10 @@
 //!
 //! Run with `cargo run --release -p models-rail --example identifiability`.
 
-use models_rail::estimator::paper::{self, RunGroup};
-use models_rail::estimator::{
-    FilterKind, RunMetrics, SimulatedRun, TrackGeometry, nominal_contact, run_on,
-};
+use models_rail::estimator::{FilterKind, TrackGeometry};
 use models_rail::simulator::{ConicitySpec, ContactSpec, Scenario};
+use models_rail::study::paper::{self, RunGroup};
+use models_rail::study::{RunMetrics, SimulatedRun, nominal_contact, run_on};
 
 fn line(label: &str, m: &RunMetrics) {
     println!(

@@ -10,8 +10,9 @@
 //! (σ_s = 0.35 m) and once with the Wiener smoother, and prints the mean
 //! final error of each wheelset.
 
-use models_rail::estimator::{EstimatorConfig, FilterKind, RecordFilter, run_estimation};
+use models_rail::estimator::{EstimatorConfig, FilterKind, RecordFilter};
 use models_rail::simulator::Scenario;
+use models_rail::study::run_estimation;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     for (name, truth) in [("tangent-1in40", 0.178), ("tangent-1in30", 0.095)] {

@@ -15,7 +15,7 @@
 
 use models_rail::conicity::{DeltaRFunction, Method, tan_gamma_e};
 use models_rail::contact::ContactTable;
-use models_rail::estimator::service::ANNEX_E_DIR;
+use models_rail::study::service::ANNEX_E_DIR;
 
 /// The truth's Δr sampled on knots `offset + k·step` within its range and
 /// interpolated linearly.

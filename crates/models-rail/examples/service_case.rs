@@ -1,8 +1,8 @@
 //! One case of the service study on a few seeds, one line per seed:
 //! `cargo run --release -p models-rail --example service_case -- s1002-60e1-1in40 301 302`.
 use models_rail::estimator::EstimatorConfig;
-use models_rail::estimator::SimulatedRun;
-use models_rail::estimator::service::{ANNEX_E_DIR, ServiceCase, run_service};
+use models_rail::study::SimulatedRun;
+use models_rail::study::service::{ANNEX_E_DIR, ServiceCase, run_service};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);

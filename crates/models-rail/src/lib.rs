@@ -14,7 +14,9 @@
 //! - [`vehicle`]: vehicle parameters, the linear half-vehicle model and its
 //!   stability (critical speed);
 //! - [`simulator`]: the truth simulator standing in for SIMPACK;
-//! - [`estimator`]: the 16-state estimator model for the dual and joint EKF.
+//! - [`estimator`]: the 16-state estimator model for the dual and joint EKF;
+//! - [`study`]: the plans of the paper's and the service-like runs, and the
+//!   metrics that judge the estimator on simulated scenarios.
 //!
 //! Frames and signs (DESIGN.md §2): x forward, y to the right, z down; yaw
 //! positive nose-right; curvature positive for a left-hand curve; cant positive
@@ -27,6 +29,7 @@ pub mod estimator;
 pub mod profile;
 pub(crate) mod scalar_search;
 pub mod simulator;
+pub mod study;
 pub mod track;
 pub mod vehicle;
 

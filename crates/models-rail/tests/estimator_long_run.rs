@@ -14,9 +14,10 @@
 use kalman::faer::Mat;
 use kalman::faer::linalg::solvers::Llt;
 use models_rail::estimator::{
-    AlignmentRecord, ConicityEstimator, EstimatorConfig, EstimatorSetup, FilterKind, SimulatedRun,
+    AlignmentRecord, ConicityEstimator, EstimatorConfig, EstimatorSetup, FilterKind,
 };
 use models_rail::simulator::Scenario;
+use models_rail::study::SimulatedRun;
 
 /// Resident set size (bytes) from /proc/self/statm.
 fn rss_bytes() -> Option<u64> {

@@ -3,12 +3,10 @@
 //! RK4, tuned; `estimator::paper::tuned`) against the truth simulator.
 //! Accuracy only, no timing.
 
-use models_rail::estimator::paper::{self, RunGroup};
-use models_rail::estimator::{
-    FilterKind, RunMetrics, RunOutput, SeriesRow, SimulatedRun, TrackGeometry, nominal_contact,
-    run_on,
-};
+use models_rail::estimator::{FilterKind, TrackGeometry};
 use models_rail::simulator::Scenario;
+use models_rail::study::paper::{self, RunGroup};
+use models_rail::study::{RunMetrics, RunOutput, SeriesRow, SimulatedRun, nominal_contact, run_on};
 
 /// Seeds per scenario in the Np test (`conicity paper` runs 20).
 const SEEDS: u64 = 8;

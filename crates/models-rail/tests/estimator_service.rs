@@ -10,10 +10,11 @@
 
 use std::path::Path;
 
-use models_rail::estimator::service::{
+use models_rail::estimator::EstimatorConfig;
+use models_rail::study::SimulatedRun;
+use models_rail::study::service::{
     ANNEX_E_DIR, ServiceCase, ServiceMetrics, run_service, tolerance,
 };
-use models_rail::estimator::{EstimatorConfig, SimulatedRun};
 use rayon::prelude::*;
 
 const SEEDS: [u64; 5] = [2001, 2002, 2003, 2004, 2005];

@@ -9,9 +9,10 @@
 //! fails in every mode", "Adaptive Q makes every filter worse"), asserted as
 //! it is rather than hidden. Accuracy only, no timing.
 
-use models_rail::estimator::paper::{self, RunGroup};
-use models_rail::estimator::{FilterKind, RunMetrics, SimulatedRun, TrackGeometry, run_on};
+use models_rail::estimator::{FilterKind, TrackGeometry};
 use models_rail::simulator::Scenario;
+use models_rail::study::paper::{self, RunGroup};
+use models_rail::study::{RunMetrics, SimulatedRun, run_on};
 use std::sync::OnceLock;
 
 const SEEDS: std::ops::RangeInclusive<u64> = 4001..=4008;

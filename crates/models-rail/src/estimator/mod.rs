@@ -7,11 +7,9 @@
 pub mod config;
 pub mod conicity_estimator;
 pub mod discrete;
-pub mod experiment;
 pub mod fast_model;
 pub mod filter_factory;
 pub mod model;
-pub mod paper;
 pub mod parameter_process;
 pub mod profile_config;
 pub mod profile_estimator;
@@ -20,7 +18,6 @@ pub mod profile_model;
 pub mod profile_prior;
 pub mod record_filter;
 pub mod record_offset;
-pub mod service;
 mod setup;
 pub mod speed_from_distance;
 mod step_table;
@@ -32,10 +29,6 @@ pub use config::{
 };
 pub use conicity_estimator::{ConicityEstimator, StepEstimate};
 pub use discrete::DiscreteModel;
-pub use experiment::{
-    RunFailure, RunMetrics, RunOutput, SeriesRow, SimulatedRun, nominal_contact, run_estimation,
-    run_on,
-};
 pub use model::{AlignmentModel, ConicityModel, N_MEASUREMENTS, alignment_error_index};
 pub use parameter_process::{RailParameterProcess, SmoothConicity};
 pub use profile_config::{ContactModel, ProfileSettings};

@@ -8,12 +8,12 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::config::{EstimatorConfig, TrackGeometry};
-use super::conicity_estimator::ConicityEstimator;
 use super::experiment::{RunFailure, SimulatedRun};
-use super::profile_config::ContactModel;
-use super::profile_estimator::WheelsetProfile;
-use super::setup::EstimatorSetup;
+use crate::estimator::profile_functional::CURVE_AMPLITUDES_MM;
+use crate::estimator::{
+    ConicityEstimator, ContactModel, EstimatorConfig, EstimatorSetup, TrackGeometry,
+    WheelsetProfile,
+};
 use crate::simulator::Scenario;
 use crate::{RailError, Result};
 
@@ -141,7 +141,7 @@ pub fn run_service(
         // The simulator's tanγe(3 mm) truth column is this same value.
         truth[i] = f.tan_gamma_e_mm(3.0);
         truth_np[i] = (f.tan_gamma_e_mm(4.0) - f.tan_gamma_e_mm(2.0)) / 2.0;
-        truth_function[i] = super::profile_functional::CURVE_AMPLITUDES_MM
+        truth_function[i] = CURVE_AMPLITUDES_MM
             .iter()
             .map(|&a| f.tan_gamma_e_mm(a))
             .collect();
@@ -318,7 +318,7 @@ impl ServiceCase {
     /// A missing table file (named), scenario validation errors.
     ///
     /// ```
-    /// use models_rail::estimator::service::{ANNEX_E_DIR, ServiceCase};
+    /// use models_rail::study::service::{ANNEX_E_DIR, ServiceCase};
     /// let s = ServiceCase::E5.scenario(301, std::path::Path::new(ANNEX_E_DIR))?;
     /// assert_eq!(s.seed, 301);
     /// assert_eq!(s.duration_s, 60.0);

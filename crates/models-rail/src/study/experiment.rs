@@ -6,12 +6,11 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::config::{EstimatorConfig, TrackGeometry};
-use super::conicity_estimator::ConicityEstimator;
-use super::setup::EstimatorSetup;
-use super::track_input::AlignmentRecord;
 use crate::conicity::{ConicityFunction, Method, nonlinearity_parameter};
 use crate::contact::ContactTable;
+use crate::estimator::{
+    AlignmentRecord, ConicityEstimator, EstimatorConfig, EstimatorSetup, TrackGeometry,
+};
 use crate::simulator::envelope::RunningMax;
 use crate::simulator::{ContactSpec, Sample, Scenario, Simulator};
 use crate::track::RecordedGeometryRow;

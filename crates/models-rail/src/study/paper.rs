@@ -24,12 +24,12 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::config::{
+use super::experiment::RunMetrics;
+use crate::Result;
+use crate::estimator::{
     Discretisation, EstimatorConfig, FilterKind, InitialCovariance, ParameterPrediction,
     ProcessNoise, RecordFilter, TrackGeometry,
 };
-use super::experiment::RunMetrics;
-use crate::Result;
 use crate::simulator::{ContactSpec, Scenario};
 use crate::track::{ErriLevel, IrregularitySpec, Segment};
 
@@ -40,7 +40,7 @@ pub const NP_SCENARIO: &str = "curves-s1002-1in40-erri";
 /// ([`NP_SCENARIO`]).
 ///
 /// ```
-/// use models_rail::estimator::paper::{NP_SCENARIO, is_added_scenario};
+/// use models_rail::study::paper::{NP_SCENARIO, is_added_scenario};
 /// assert!(is_added_scenario(NP_SCENARIO));
 /// assert!(!is_added_scenario("tangent-1in40"));
 /// ```
