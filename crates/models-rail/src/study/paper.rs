@@ -16,9 +16,7 @@
 //! deterministic curve keeps the wheelsets within 0.6 mm of the centre
 //! (docs/simulator.md) and never visits that range: [`NP_SCENARIO`]
 //! (`curves-s1002-1in40-erri`), `curves-s1002-1in40` with the ERRI-low
-//! alignment of the tangent scenarios. (Before the ERRI amplitudes were
-//! corrected, DESIGN.md §5, that alignment was 1.38× too large and took the
-//! leading wheelset to the flange, and the Np run used half of it.)
+//! alignment of the tangent scenarios (DESIGN.md §5).
 //!
 //! docs/results.md ("Np") gives the result.
 
@@ -148,11 +146,11 @@ pub fn paper_initialised(filter: FilterKind, adaptive_q: bool) -> EstimatorConfi
 ///   transition; random walks of 1e-9 (1/m)²/s and 1e-4 rad²/s follow
 ///   that within a few percent, and densities much larger than that let
 ///   the 17 Hz limit cycle of the leading wheelset in the arc
-///   (docs/simulator.md) into the estimates. 1e-10 (1/m)²/s, used before,
-///   was too slow at the curve exit: with the conicity held by the
-///   excitation gate, the curvature error was taken up by a bogie yaw
-///   ramp and the estimated displacements ran off to metres in 9 of 20
-///   seeds (`docs/results.md`; test `curves_estimates_stay_on_the_track`).
+///   (docs/simulator.md) into the estimates. Ten times less curvature
+///   noise, 1e-10 (1/m)²/s, is too slow at the curve exit: with the
+///   conicity held by the excitation gate, the curvature error is taken up
+///   by a bogie yaw ramp and the estimated displacements run off to metres
+///   (`docs/results.md`; test `curves_estimates_stay_on_the_track`).
 pub fn for_scenario(
     mut config: EstimatorConfig,
     scenario: &Scenario,
@@ -182,7 +180,8 @@ pub fn for_scenario(
     // cut-off (12.6 m), and the slowly varying noise it leaves is taken up
     // by the filter as curvature (the curve scenario's largest curvature
     // estimate 6–9 % high in seeds 1–8, against 3–5 % with the Gaussian
-    // kernel; docs/estimator.md). The Gaussian kernel stays there.
+    // kernel; docs/estimator.md), so such a scenario keeps the Gaussian
+    // kernel.
     if scenario.irregularity.is_none() {
         config.record_filter = RecordFilter::Gaussian;
     }
