@@ -19,7 +19,7 @@ use std::path::PathBuf;
 
 use models_rail::simulator::{ConicitySpec, ContactSpec, Scenario, Simulator};
 use models_rail::track::{Alignment, ErriLevel, ErriSpectrum, IrregularitySpec};
-use models_rail::vehicle::{State, VehicleParams, linear, stability};
+use models_rail::vehicle::{State, VehicleParams, half_vehicle, stability};
 
 use chart::{Chart, Series};
 
@@ -270,7 +270,7 @@ fn curving(p: &VehicleParams) -> Res<()> {
     );
     println!("|---|---|---|---|---|---|---|---|---|");
     for lam in [0.1, 0.178, 0.25, 0.35] {
-        let x = linear::static_solution(p, v, [lam, lam], kappa, phi, [0.0, 0.0])?;
+        let x = half_vehicle::static_solution(p, v, [lam, lam], kappa, phi, [0.0, 0.0])?;
         let mm = |s: State| x[s.index()] * 1e3;
         println!(
             "| {lam} | {:.3} | {:.3} | {:.3} | {:.2} | {:.3} | {:.3} | {:.3} | {:.3} |",

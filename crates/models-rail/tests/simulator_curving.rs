@@ -3,7 +3,7 @@
 //! sensors against the uncompensated lateral acceleration and −vκ.
 
 use models_rail::simulator::{ConicitySpec, ContactSpec, Sample, Scenario, Simulator};
-use models_rail::vehicle::{State, linear};
+use models_rail::vehicle::{State, half_vehicle};
 
 const LAMBDA: f64 = 0.178;
 
@@ -31,7 +31,8 @@ fn arc_equilibrium_matches_the_linear_static_solution() {
     let kappa = 1.0 / 2850.0;
     let phi = (160.0_f64 / 1500.0).asin();
     let want =
-        linear::static_solution(p, s.speed_mps, [LAMBDA, LAMBDA], kappa, phi, [0.0, 0.0]).unwrap();
+        half_vehicle::static_solution(p, s.speed_mps, [LAMBDA, LAMBDA], kappa, phi, [0.0, 0.0])
+            .unwrap();
     // The last 100 m: 5 s after entering the arc; both wheelsets well inside.
     let tail: Vec<&Sample> = samples.iter().filter(|x| x.distance_m > 1140.0).collect();
     assert!(tail.len() > 1000);

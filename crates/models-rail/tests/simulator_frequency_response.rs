@@ -9,15 +9,16 @@ use faer::Mat;
 use faer::linalg::solvers::Solve;
 use models_rail::simulator::{ConicitySpec, ContactSpec, Scenario, Simulator};
 use models_rail::track::{ErriLevel, IrregularitySpec};
-use models_rail::vehicle::{N_DYNAMIC, State, linear};
+use models_rail::vehicle::{N_DYNAMIC, State, half_vehicle};
 
 const LAMBDA: f64 = 0.178;
 
 /// Complex response (re, im) of every dynamic state to a unit alignment
 /// cos(ω t) at the leading wheelset.
 fn linear_response(s: &Scenario, omega: f64) -> Vec<(f64, f64)> {
-    let a = linear::state_matrix(&s.vehicle, s.speed_mps, [LAMBDA, LAMBDA]).unwrap();
-    let b = linear::irregularity_input_matrix(&s.vehicle, s.speed_mps, [LAMBDA, LAMBDA]).unwrap();
+    let a = half_vehicle::state_matrix(&s.vehicle, s.speed_mps, [LAMBDA, LAMBDA]).unwrap();
+    let b =
+        half_vehicle::irregularity_input_matrix(&s.vehicle, s.speed_mps, [LAMBDA, LAMBDA]).unwrap();
     let tau = 2.0 * s.vehicle.l_w_m / s.speed_mps;
     let (ur, ui) = ([1.0, (omega * tau).cos()], [0.0, -(omega * tau).sin()]);
     let n = N_DYNAMIC;

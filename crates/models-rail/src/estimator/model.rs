@@ -2,7 +2,7 @@
 //! continuous-time process with the four sensors of DESIGN.md §2.
 //!
 //! ```text
-//! ẋ = A(v, λ) x + B(λ) u          (vehicle::linear, paper Eqs. 1–8)
+//! ẋ = A(v, λ) x + B(λ) u          (vehicle::half_vehicle, paper Eqs. 1–8)
 //! y = H x                          a_wi = ÿ_wi − (v²κ − gφ), ω_b = ψ̇_b − vκ, a_b likewise
 //! ```
 //!
@@ -27,7 +27,7 @@ use faer::{Mat, MatMut};
 use kalman::discretize::{ContinuousJacobian, ContinuousParamJacobian, ContinuousProcess};
 use kalman::{Dims, Measurement, MeasurementJacobian, MeasurementParamJacobian, Result as KResult};
 
-use crate::vehicle::{N_INPUTS, N_STATES, State, VehicleParams, linear};
+use crate::vehicle::{N_INPUTS, N_STATES, State, VehicleParams, half_vehicle};
 use crate::{RailError, Result};
 
 /// What the estimator knows of the rails' lateral alignment (module docs).
@@ -96,7 +96,7 @@ impl ConicityModel {
     /// [`RailError::InvalidParameter`] for invalid parameters, speed or
     /// alignment-error settings.
     pub fn new(params: &VehicleParams, speed_mps: f64, alignment: AlignmentModel) -> Result<Self> {
-        let a16 = linear::state_matrix(params, speed_mps, [0.0, 0.0])?;
+        let a16 = half_vehicle::state_matrix(params, speed_mps, [0.0, 0.0])?;
         let n = match alignment {
             AlignmentModel::RecordedWithError { tau_s, sigma_m } => {
                 if !(tau_s.is_finite() && tau_s > 0.0) {
@@ -140,7 +140,7 @@ impl ConicityModel {
         h[(2, State::KAPPA.index())] = -speed_mps;
         Ok(Self {
             a0,
-            gain: linear::conicity_gain(params),
+            gain: half_vehicle::conicity_gain(params),
             h,
             alignment,
             n,

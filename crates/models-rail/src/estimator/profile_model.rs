@@ -53,7 +53,7 @@ use kalman::discretize::{ContinuousJacobian, ContinuousParamJacobian, Continuous
 use kalman::{Dims, Measurement, MeasurementJacobian, MeasurementParamJacobian, Result as KResult};
 
 use super::model::{AlignmentModel, N_MEASUREMENTS, alignment_error_index};
-use crate::vehicle::{N_INPUTS, N_STATES, State, VehicleParams, linear};
+use crate::vehicle::{N_INPUTS, N_STATES, State, VehicleParams, half_vehicle};
 use crate::{RailError, Result};
 
 const DYW: [usize; 2] = [State::DYW1 as usize, State::DYW2 as usize];
@@ -686,7 +686,7 @@ impl ProfileConicityModel {
             _ => None,
         };
         let a_of = |p: &VehicleParams| -> Result<Mat<f64>> {
-            let a16 = linear::state_matrix(p, speed_mps, [0.0, 0.0])?;
+            let a16 = half_vehicle::state_matrix(p, speed_mps, [0.0, 0.0])?;
             let mut a = Mat::zeros(n, n);
             a.as_mut()
                 .submatrix_mut(0, 0, N_STATES, N_STATES)

@@ -15,7 +15,7 @@
 //! # Method
 //!
 //! The record predicts what the sensors should read: the linear half
-//! vehicle of DESIGN.md §3 (`vehicle::linear`, sensors of §2), driven by the
+//! vehicle of DESIGN.md §3 (`vehicle::half_vehicle`, sensors of §2), driven by the
 //! record's alignment at both wheelsets, gives each sensor's frequency
 //! response, so each predicted signal is the record filtered by it (in
 //! distance, at the run's mean speed, on tangent track). Prediction and
@@ -48,7 +48,7 @@ use rustfft::FftPlanner;
 use rustfft::num_complex::Complex;
 
 use crate::track::RecordedGeometryRow;
-use crate::vehicle::{N_DYNAMIC, State, VehicleParams, linear};
+use crate::vehicle::{N_DYNAMIC, State, VehicleParams, half_vehicle};
 use crate::{RailError, Result};
 
 /// Number of sensor channels: the two axle boxes, the bogie accelerometer,
@@ -979,7 +979,7 @@ impl Spectra {
 }
 
 /// The frequency response of the linear half vehicle (DESIGN.md §3,
-/// `vehicle::linear`) from the alignment at each wheelset to each sensor of
+/// `vehicle::half_vehicle`) from the alignment at each wheelset to each sensor of
 /// DESIGN.md §2 on tangent track, in distance units: the accelerometers
 /// over v² (ÿ/v², 1/m) and the gyro over v (ψ̇_b/v, rad/m).
 struct Response {
@@ -995,8 +995,8 @@ impl Response {
         conicity: f64,
         contact_angle_ratio_rad_per_mm: f64,
     ) -> Result<Self> {
-        let am = linear::state_matrix(vehicle, speed_mps, [conicity; 2])?;
-        let bm = linear::irregularity_input_matrix(vehicle, speed_mps, [conicity; 2])?;
+        let am = half_vehicle::state_matrix(vehicle, speed_mps, [conicity; 2])?;
+        let bm = half_vehicle::irregularity_input_matrix(vehicle, speed_mps, [conicity; 2])?;
         let mut a = [[0.0; N_DYNAMIC]; N_DYNAMIC];
         let mut b = [[0.0; 2]; N_DYNAMIC];
         for r in 0..N_DYNAMIC {

@@ -1,5 +1,5 @@
 //! The truth model: the half vehicle's equations of motion written force by
-//! force, independent of the estimator's matrices in [`crate::vehicle::linear`].
+//! force, independent of the estimator's matrices in [`crate::vehicle::half_vehicle`].
 //!
 //! Each body sees the track at its own position: the leading wheelset at
 //! s_b(t) + l_w, the trailing one at s_b(t) − l_w (so 2 l_w / v later at

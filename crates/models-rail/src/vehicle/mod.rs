@@ -2,18 +2,18 @@
 //! stability.
 //!
 //! - [`params`]: [`VehicleParams`], DESIGN.md §6 as the TOML-loadable default;
-//! - [`linear`]: the continuous-time state matrix `A(v, λ)`, the irregularity
-//!   input matrix `B(λ)`, the state indices ([`State`]) and the steady-curving
-//!   solution;
+//! - [`half_vehicle`]: the linear half-vehicle model, the continuous-time
+//!   state matrix `A(v, λ)`, the irregularity input matrix `B(λ)`, the state
+//!   indices ([`State`]) and the steady-curving solution;
 //! - [`stability`]: eigenvalues, modes and the critical (hunting) speed;
 //! - [`uncertainty`]: the truth simulator's vehicle drawn around the nominal
 //!   one ([`VehicleUncertainty`]).
 
-pub mod linear;
+pub mod half_vehicle;
 pub mod params;
 pub mod stability;
 pub mod uncertainty;
 
-pub use linear::{N_DYNAMIC, N_INPUTS, N_STATES, State};
+pub use half_vehicle::{N_DYNAMIC, N_INPUTS, N_STATES, State};
 pub use params::{DEFAULT_C_YAW_NS_PER_M, VehicleParams};
 pub use uncertainty::{VehicleDraw, VehicleUncertainty};

@@ -12,7 +12,7 @@ use faer::Mat;
 use faer::complex::Complex;
 
 use super::VehicleParams;
-use super::linear::{N_DYNAMIC, N_STATES, state_matrix_into};
+use super::half_vehicle::{N_DYNAMIC, N_STATES, state_matrix_into};
 use crate::{RailError, Result};
 
 /// One eigenvalue of the dynamic part with its modal frequency and damping.
@@ -32,7 +32,7 @@ pub struct Mode {
 /// conicity `conicity`.
 ///
 /// # Errors
-/// As [`super::linear::state_matrix_into`].
+/// As [`super::half_vehicle::state_matrix_into`].
 pub fn dynamic_matrix(p: &VehicleParams, speed_mps: f64, conicity: [f64; 2]) -> Result<Mat<f64>> {
     let mut a = Mat::zeros(N_STATES, N_STATES);
     state_matrix_into(p, speed_mps, conicity, a.as_mut())?;

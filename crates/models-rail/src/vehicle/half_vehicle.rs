@@ -204,12 +204,12 @@ fn check_shape(name: &str, rows: usize, cols: usize, want: (usize, usize)) -> Re
 /// # Example
 /// ```
 /// use faer::Mat;
-/// use models_rail::vehicle::{linear, State, VehicleParams};
+/// use models_rail::vehicle::{half_vehicle, State, VehicleParams};
 /// let p = VehicleParams::design_default()?;
 /// let mut a = Mat::<f64>::zeros(16, 16);
-/// linear::state_matrix_into(&p, 250.0 / 3.6, [0.178, 0.178], a.as_mut())?;
+/// half_vehicle::state_matrix_into(&p, 250.0 / 3.6, [0.178, 0.178], a.as_mut())?;
 /// assert_eq!(a[(State::YW1.index(), State::DYW1.index())], 1.0);
-/// let g = linear::conicity_gain(&p);
+/// let g = half_vehicle::conicity_gain(&p);
 /// assert!((a[(State::DPSIW2.index(), State::YW2.index())] + g * 0.178).abs() < 1e-9);
 /// # Ok::<(), models_rail::RailError>(())
 /// ```
@@ -328,10 +328,10 @@ pub fn state_matrix(p: &VehicleParams, speed_mps: f64, conicity: [f64; 2]) -> Re
 ///
 /// # Example
 /// ```
-/// use models_rail::vehicle::{linear, State, VehicleParams};
+/// use models_rail::vehicle::{half_vehicle, State, VehicleParams};
 /// let p = VehicleParams::design_default()?;
-/// let b = linear::irregularity_input_matrix(&p, 69.4, [0.178, 0.095])?;
-/// let g = linear::conicity_gain(&p);
+/// let b = half_vehicle::irregularity_input_matrix(&p, 69.4, [0.178, 0.095])?;
+/// let g = half_vehicle::conicity_gain(&p);
 /// assert!((b[(State::DPSIW2.index(), 1)] - g * 0.095).abs() < 1e-9);
 /// assert_eq!(b[(State::DYW1.index(), 0)], 0.0); // lateral creep does not see y_irr
 /// # Ok::<(), models_rail::RailError>(())
@@ -399,10 +399,10 @@ const ACCELERATIONS: [State; 7] = [
 ///
 /// # Example
 /// ```
-/// use models_rail::vehicle::{linear, State, VehicleParams};
+/// use models_rail::vehicle::{half_vehicle, State, VehicleParams};
 /// let p = VehicleParams::design_default()?;
 /// let kappa = 1.0 / 2850.0;
-/// let x = linear::static_solution(&p, 250.0 / 3.6, [0.178, 0.178], kappa, 0.1069, [0.0, 0.0])?;
+/// let x = half_vehicle::static_solution(&p, 250.0 / 3.6, [0.178, 0.178], kappa, 0.1069, [0.0, 0.0])?;
 /// // The leading wheelset runs outward (to the right in a left-hand curve),
 /// // near the pure-rolling offset b0 r0 κ / λ = 0.68 mm.
 /// assert!(x[State::YW1.index()] > 0.2e-3 && x[State::YW1.index()] < 1.5e-3);
