@@ -29,7 +29,7 @@ pub mod dynamics;
 pub(crate) mod envelope;
 pub mod output;
 mod profile_contact;
-pub mod run;
+pub mod sample_stream;
 pub mod scenario;
 pub mod speed;
 
@@ -39,7 +39,7 @@ pub use output::{
     TruthCsvWriter, VEHICLE_TRUTH_FILE, simulate_to_dir, truth_columns, truth_row,
     vehicle_truth_toml, write_track_geometry_csv,
 };
-pub use run::{Measurement, Sample, Simulator, Truth};
+pub use sample_stream::{Measurement, Sample, Simulator, Truth};
 pub use scenario::{
     ConicitySpec, ContactSpec, ProfileContactSpec, RecordingSettings, Scenario, SensorNoise,
     SimulationSettings,

@@ -9,7 +9,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use super::run::{Sample, Simulator};
+use super::sample_stream::{Sample, Simulator};
 use super::scenario::Scenario;
 use crate::track::RecordedGeometryRow;
 use crate::vehicle::{State, VehicleDraw};

@@ -1,4 +1,5 @@
-//! The simulator: integrates the truth model and streams sensor samples.
+//! The simulator: integrates the truth model and streams the sensor
+//! samples ([`Simulator`], an iterator of [`Sample`]s).
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha20Rng;
