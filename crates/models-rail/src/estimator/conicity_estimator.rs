@@ -7,8 +7,8 @@ use kalman::{
     ParamJacobianMode, ParameterEstimator, StepReport, diag,
 };
 
-use super::config::{EstimatorConfig, FilterKind, ParameterPrediction, TrackGeometry};
 use super::discrete::DiscreteModel;
+use super::estimator_config::{EstimatorConfig, FilterKind, ParameterPrediction, TrackGeometry};
 use super::model::{AlignmentModel, ConicityModel, N_MEASUREMENTS, alignment_error_index};
 use super::parameter_process::RailParameterProcess;
 use super::profile_config::ContactModel;

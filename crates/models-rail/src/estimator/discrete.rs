@@ -11,7 +11,7 @@ use kalman::{
     ProcessParamJacobian, Result as KResult,
 };
 
-use super::config::Discretisation;
+use super::estimator_config::Discretisation;
 use super::model::ConicityModel;
 
 /// A continuous estimator model ([`ConicityModel`] by default, or the

@@ -48,7 +48,7 @@ use kalman::{
     ProcessParamJacobian, Result as KResult,
 };
 
-use super::config::Discretisation;
+use super::estimator_config::Discretisation;
 use super::model::{AlignmentModel, ConicityModel, N_MEASUREMENTS, alignment_error_index};
 use super::step_table::StepTable;
 use crate::vehicle::State;

@@ -7,8 +7,8 @@
 use kalman::small::{SmallDualEkf, SmallJointEkf};
 use kalman::{DualEkf, DualEkfConfig, JointEkf, JointEkfConfig, ParameterEstimator};
 
-use super::config::Discretisation;
 use super::discrete::DiscreteModel;
+use super::estimator_config::Discretisation;
 use super::fast_model::FastConicityModel;
 use super::model::N_MEASUREMENTS;
 use super::parameter_process::RailParameterProcess;

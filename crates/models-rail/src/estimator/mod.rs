@@ -4,9 +4,9 @@
 //! discretisation, and the track's alignment as an input (`unknown`,
 //! `exact`, `recorded`).
 
-pub mod config;
 pub mod conicity_estimator;
 pub mod discrete;
+pub mod estimator_config;
 pub mod fast_model;
 pub mod filter_factory;
 pub mod model;
@@ -23,12 +23,12 @@ pub mod speed_from_distance;
 mod step_table;
 pub mod track_input;
 
-pub use config::{
+pub use conicity_estimator::{ConicityEstimator, StepEstimate};
+pub use discrete::DiscreteModel;
+pub use estimator_config::{
     Discretisation, EstimatorConfig, FilterKind, InitialCovariance, ParameterPrediction,
     ProcessNoise, RecordFilter, SensorNoiseModel, TrackGeometry,
 };
-pub use conicity_estimator::{ConicityEstimator, StepEstimate};
-pub use discrete::DiscreteModel;
 pub use model::{AlignmentModel, ConicityModel, N_MEASUREMENTS, alignment_error_index};
 pub use parameter_process::{RailParameterProcess, SmoothConicity};
 pub use profile_config::{ContactModel, ProfileSettings};

@@ -35,8 +35,8 @@ use faer::Mat;
 use kalman::small::SmallStaticJointEkf;
 use kalman::{JointEkfConfig, NisMonitor, NisWindowConfig, StepReport, diag};
 
-use super::config::{EstimatorConfig, TrackGeometry};
 use super::discrete::DiscreteModel;
+use super::estimator_config::{EstimatorConfig, TrackGeometry};
 use super::model::{AlignmentModel, N_MEASUREMENTS, alignment_error_index};
 use super::profile_config::{KNOT_HALF_WIDTH_MM, KNOT_STEP_MM, ProfileSettings};
 use super::profile_functional::{

@@ -7,7 +7,7 @@
 
 use kalman::NisMonitor;
 
-use super::config::{EstimatorConfig, InitialCovariance};
+use super::estimator_config::{EstimatorConfig, InitialCovariance};
 use super::track_input::AlignmentRecord;
 use crate::conicity::ConicityFunction;
 use crate::simulator::Scenario;

@@ -14,7 +14,7 @@
 //! standard deviation is the noise after smoothing and whose correlation
 //! length is the kernel's integral scale σ_s √π.
 
-use super::config::{EstimatorConfig, RecordFilter};
+use super::estimator_config::{EstimatorConfig, RecordFilter};
 use super::record_filter::WienerSmoother;
 use crate::{RailError, Result};
 
