@@ -27,7 +27,7 @@ use super::atomic::AtomicFile;
 use super::columns::ColumnTable;
 use super::fields::fmt_f64;
 use super::parquet_out::ParquetSink;
-use super::rows::{BATCH_ROWS, TableFormat};
+use super::rows::TableFormat;
 use crate::error::{Result, ToolError};
 
 /// Names of the record-error states (recorded track geometry).
@@ -81,8 +81,8 @@ pub fn estimates_columns(record_errors: bool) -> Vec<String> {
 pub enum EstimatesSink {
     /// A CSV, under its temporary name until finished.
     Csv(PathBuf),
-    /// A Parquet file (record batches of [`BATCH_ROWS`] rows, row groups of
-    /// [`ROW_GROUP_ROWS`]), under its temporary name until finished.
+    /// A Parquet file (record batches of [`BATCH_ROWS`](super::BATCH_ROWS)
+    /// rows, row groups of [`ROW_GROUP_ROWS`](super::ROW_GROUP_ROWS)), under its temporary name until finished.
     Parquet(PathBuf),
     /// Columns in memory ([`EstimatesWriter::finish`] returns them).
     Table,
@@ -106,10 +106,6 @@ impl EstimatesSink {
         }
     }
 }
-
-/// Rows per Parquet row group: bounds what the writer holds in memory
-/// (about 0.5 MB a column before compression).
-pub const ROW_GROUP_ROWS: usize = 8 * BATCH_ROWS;
 
 /// The sink, opened.
 enum Out {

@@ -6,6 +6,7 @@
 
 mod atomic;
 mod columns;
+mod csv_error;
 mod estimates;
 mod fields;
 mod measurements;
@@ -17,12 +18,13 @@ mod track_geometry;
 
 pub use atomic::{AtomicFile, partial_path, write_atomic};
 pub use columns::ColumnTable;
-pub use estimates::{EstimatesSink, EstimatesWriter, ROW_GROUP_ROWS, estimates_columns};
+pub(crate) use csv_error::csv_error;
+pub use estimates::{EstimatesSink, EstimatesWriter, estimates_columns};
 pub use fields::{FieldValue, fmt_f64, parse_number};
-pub(crate) use measurements::csv_error;
 pub use measurements::{
     DISTANCE_COLUMN, MeasurementReader, MeasurementRow, REQUIRED_MEASUREMENT_COLUMNS,
 };
+pub use parquet_out::ROW_GROUP_ROWS;
 pub use rows::{BATCH_ROWS, Source, TableFormat};
 pub use summary::{
     CurvePoint, DeltaRPoint, EstimateSummaryJson, SensorBias, WheelsetSummary, profile_note,

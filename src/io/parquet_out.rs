@@ -5,7 +5,7 @@
 //! Every column is `Float64`, nullable, NaN written as a null (the CSV's
 //! empty field); Snappy compression, no dictionary (measured and estimated
 //! values are nearly all distinct, so a dictionary is built only to be
-//! dropped); row groups of [`super::ROW_GROUP_ROWS`] rows so the writer's
+//! dropped); row groups of [`ROW_GROUP_ROWS`] rows so the writer's
 //! memory stays bounded.
 
 use std::sync::Arc;
@@ -17,9 +17,12 @@ use parquet::basic::Compression;
 use parquet::file::properties::WriterProperties;
 
 use super::atomic::AtomicFile;
-use super::estimates::ROW_GROUP_ROWS;
 use super::rows::BATCH_ROWS;
 use crate::error::{Result, ToolError};
+
+/// Rows per Parquet row group: bounds what the writer holds in memory
+/// (about 0.5 MB a column before compression).
+pub const ROW_GROUP_ROWS: usize = 8 * BATCH_ROWS;
 
 /// Rows buffered as columns and written as record batches.
 pub(crate) struct ParquetSink {

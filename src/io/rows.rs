@@ -22,8 +22,8 @@ use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
 
 use super::columns::ColumnTable;
+use super::csv_error::csv_error;
 use super::fields::{FieldValue, parse_number};
-use super::measurements::csv_error;
 use crate::error::{Result, ToolError};
 
 /// Rows per Parquet record batch, read or written.

@@ -10,8 +10,8 @@ use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use super::atomic::AtomicFile;
 use super::columns::ColumnTable;
+use super::csv_error::csv_error;
 use super::fields::fmt_f64;
-use super::measurements::csv_error;
 use super::parquet_out::ParquetSink;
 use super::parse_number;
 use super::rows::{BATCH_ROWS, TableFormat, numeric, parquet_error, to_f64};
