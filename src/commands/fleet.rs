@@ -80,8 +80,8 @@ pub fn fleet(manifest: &Path, out: &Path, threads: Option<usize>) -> Result<Flee
     }
     let pool = pool
         .build()
-        .map_err(|e| super::usage("--threads", e.to_string()))?;
-    let bar = super::progress_bar(todo.len() as u64, "recordings");
+        .map_err(|e| super::console::usage("--threads", e.to_string()))?;
+    let bar = super::console::progress_bar(todo.len() as u64, "recordings");
     let failed = AtomicUsize::new(0);
     let saved: Vec<Result<()>> = pool.install(|| {
         todo.par_iter()

@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use std::fmt::Write as _;
 
-use super::{emit, usage};
+use super::console::{emit, usage};
 use crate::cli::GeometryArgs;
 use crate::contact_setup::{ContactSetup, ProfileSource};
 use crate::error::Result;

@@ -13,7 +13,7 @@ use models_rail::study::paper::{PaperPlan, PlanOptions, RunSummary, paper_plan, 
 use models_rail::study::{RunMetrics, RunOutput, SeriesRow, SimulatedRun, nominal_contact, run_on};
 use rayon::prelude::*;
 
-use super::{emit, usage};
+use super::console::{emit, usage};
 use crate::cli::PaperArgs;
 use crate::error::{Result, ToolError};
 use crate::paper_report::{self, Failure};
@@ -153,7 +153,7 @@ fn run_plan(plan: &PaperPlan, nominal: &[Option<(ConicityFunction, f64)>]) -> Ve
         .iter()
         .map(|&(si, _)| configs_of(si).len() as u64)
         .sum();
-    let bar = super::progress_bar(total, "runs");
+    let bar = super::console::progress_bar(total, "runs");
     let results = Mutex::new(Vec::new());
     units.par_iter().for_each(|&(si, seed)| {
         let (name, base) = &plan.scenarios[si];
@@ -213,7 +213,7 @@ fn run_service_study(cases: &[ServiceCase], seeds: &[u64], duration_s: f64) -> V
         .iter()
         .flat_map(|&c| seeds.iter().map(move |&s| (c, s)))
         .collect();
-    let bar = super::progress_bar(units.len() as u64, "runs");
+    let bar = super::console::progress_bar(units.len() as u64, "runs");
     let config = EstimatorConfig::default();
     let mut runs: Vec<ServiceRun> = units
         .par_iter()

@@ -69,5 +69,5 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         .iter()
         .map(|w| format!("{}\n", w.display()))
         .collect();
-    super::emit(&list)
+    super::console::emit(&list)
 }

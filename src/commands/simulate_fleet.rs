@@ -95,7 +95,7 @@ pub fn run(args: &SimulateFleetArgs) -> Result<()> {
         std::fs::create_dir_all(&d).map_err(|e| ToolError::io(&d, e))?;
     }
     let started = std::time::Instant::now();
-    let bar = super::progress_bar(plan.len() as u64, "recordings");
+    let bar = super::console::progress_bar(plan.len() as u64, "recordings");
     let results: Vec<Result<[f64; 2]>> = plan
         .par_iter()
         .map(|rec| {
@@ -157,7 +157,7 @@ pub fn run(args: &SimulateFleetArgs) -> Result<()> {
         started.elapsed().as_secs_f64(),
         dir.display()
     );
-    super::emit(&format!(
+    super::console::emit(&format!(
         "{}\n{}\n",
         manifest_path.display(),
         truth_path.display()

@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use std::fmt::Write as _;
 
-use super::{emit, usage};
+use super::console::{emit, usage};
 use crate::cli::StabilityArgs;
 use crate::error::Result;
 
