@@ -151,6 +151,16 @@ fn civil_from_days(z: i64) -> (i64, i64, i64) {
     (y, m, d)
 }
 
+/// The paper scenario of that name as shipped in `scenarios/`, if it is one.
+pub fn paper_scenario_text(name: &str) -> Option<&'static str> {
+    match name {
+        "tangent-1in40" => Some(include_str!("../scenarios/tangent-1in40.toml")),
+        "tangent-1in30" => Some(include_str!("../scenarios/tangent-1in30.toml")),
+        "curves-s1002-1in40" => Some(include_str!("../scenarios/curves-s1002-1in40.toml")),
+        _ => None,
+    }
+}
+
 /// Where the base scenario comes from.
 #[derive(Debug, Clone, PartialEq)]
 pub enum BaseScenario {
@@ -372,7 +382,7 @@ impl FleetSpec {
                 "the base scenario is empty".into(),
             ));
         }
-        let scenario = if crate::commands::simulate_fleet::paper_scenario_text(name).is_some() {
+        let scenario = if paper_scenario_text(name).is_some() {
             BaseScenario::Paper(name.clone())
         } else {
             let p = Path::new(name);

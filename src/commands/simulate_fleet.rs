@@ -43,7 +43,9 @@ use rayon::prelude::*;
 use crate::cli::SimulateFleetArgs;
 use crate::error::{Result, ToolError};
 use crate::fleet::MANIFEST_COLUMNS;
-use crate::fleet_spec::{BaseScenario, Date, FleetSpec, MAX_DEPTH_MM, WearTarget};
+use crate::fleet_spec::{
+    BaseScenario, Date, FleetSpec, MAX_DEPTH_MM, WearTarget, paper_scenario_text,
+};
 use crate::hollow_wear::{HollowShape, HollowWornS1002};
 use crate::io::{AtomicFile, write_atomic};
 
@@ -67,16 +69,6 @@ pub const PROFILE_STEP_MM: f64 = 0.1;
 
 /// The estimator configuration written next to the manifest.
 pub const CONFIG_FILE: &str = "fleet_config.toml";
-
-/// The paper scenario of that name as shipped in `scenarios/`, if it is one.
-pub fn paper_scenario_text(name: &str) -> Option<&'static str> {
-    match name {
-        "tangent-1in40" => Some(include_str!("../../scenarios/tangent-1in40.toml")),
-        "tangent-1in30" => Some(include_str!("../../scenarios/tangent-1in30.toml")),
-        "curves-s1002-1in40" => Some(include_str!("../../scenarios/curves-s1002-1in40.toml")),
-        _ => None,
-    }
-}
 
 /// Runs the command.
 ///
