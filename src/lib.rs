@@ -5,6 +5,7 @@ pub mod commands;
 pub mod config;
 pub mod contact_setup;
 pub mod error;
+pub mod estimation;
 pub mod fleet;
 pub mod fleet_spec;
 pub mod geometry_report;

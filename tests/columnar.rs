@@ -8,7 +8,7 @@ use std::sync::Arc;
 
 use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray};
 use arrow_schema::{DataType, Field, Schema};
-use conicity::commands::estimate::{Source, estimate_table};
+use conicity::estimation::{Source, estimate_table};
 use conicity::io::{ColumnTable, read_table, write_table};
 
 fn conicity(args: &[&str]) -> Output {

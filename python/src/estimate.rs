@@ -1,11 +1,11 @@
 //! `estimate`: the conicity estimator of `conicity estimate` on files or on
-//! named columns (`conicity::commands::estimate::estimate_table`), with the
+//! named columns (`conicity::estimation::estimate_table`), with the
 //! GIL released while it runs.
 
 use std::path::{Path, PathBuf};
 
-use conicity::commands::estimate::{EstimateSummary, Source, estimate_table};
 use conicity::config::EstimateConfig;
+use conicity::estimation::{EstimateSummary, Source, estimate_table};
 use conicity::io::ColumnTable;
 use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;

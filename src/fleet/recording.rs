@@ -6,9 +6,9 @@ use models_rail::study::experiment::CONVERGENCE_BAND;
 
 use super::manifest::ManifestRow;
 use super::trend::TrendRow;
-use crate::commands::estimate::{Source, estimate_table_columns};
 use crate::config::EstimateConfig;
 use crate::error::Result;
+use crate::estimation::{Source, estimate_table_columns};
 
 /// The estimates columns a fleet keeps in memory per recording (what the
 /// trend needs: the conicity series for the convergence time, the final σ).

@@ -6,7 +6,7 @@ use crate::error::{Result, ToolError};
 
 /// Named `f64` columns of equal length, in insertion order.
 ///
-/// As input to [`crate::commands::estimate::estimate_table`] a NaN in a
+/// As input to [`crate::estimation::estimate_table`] a NaN in a
 /// sensor column is a missing sample (an empty field of the CSV); a NaN in
 /// `time_s` or a needed `distance_m` is an error there, as an empty field
 /// is.

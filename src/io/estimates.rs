@@ -82,7 +82,8 @@ pub enum EstimatesSink {
     /// A CSV, under its temporary name until finished.
     Csv(PathBuf),
     /// A Parquet file (record batches of [`BATCH_ROWS`](super::BATCH_ROWS)
-    /// rows, row groups of [`ROW_GROUP_ROWS`](super::ROW_GROUP_ROWS)), under its temporary name until finished.
+    /// rows, row groups of [`ROW_GROUP_ROWS`](super::ROW_GROUP_ROWS)),
+    /// under its temporary name until finished.
     Parquet(PathBuf),
     /// Columns in memory ([`EstimatesWriter::finish`] returns them).
     Table,
