@@ -1,5 +1,5 @@
 //! `conicity paper`: the paper's scenarios with every planned estimator
-//! ([`models_rail::estimator::paper::paper_plan`]), in parallel over
+//! ([`models_rail::study::paper::paper_plan`]), in parallel over
 //! (scenario, seed) units — one simulation each, shared by every
 //! configuration of that scenario — with a progress bar; then the
 //! per-configuration time series (seed 1), `summary.json`, `summary.md`,
@@ -9,19 +9,17 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use models_rail::conicity::ConicityFunction;
-use models_rail::estimator::paper::{PaperPlan, PlanOptions, RunSummary, paper_plan, tuning_of};
-use models_rail::estimator::{
-    RunMetrics, RunOutput, SeriesRow, SimulatedRun, nominal_contact, run_on,
-};
+use models_rail::study::paper::{PaperPlan, PlanOptions, RunSummary, paper_plan, tuning_of};
+use models_rail::study::{RunMetrics, RunOutput, SeriesRow, SimulatedRun, nominal_contact, run_on};
 use rayon::prelude::*;
 
-use super::{emit, usage};
+use super::console::{emit, usage};
 use crate::cli::PaperArgs;
 use crate::error::{Result, ToolError};
 use crate::paper_report::{self, Failure};
 use crate::service_report::{self, ServiceRun};
 use models_rail::estimator::EstimatorConfig;
-use models_rail::estimator::service::{ANNEX_E_DIR, ServiceCase, run_service};
+use models_rail::study::service::{ANNEX_E_DIR, ServiceCase, run_service};
 
 /// Every how many samples the time series keeps a row (1 kHz → 20 Hz).
 pub const SERIES_DECIMATION: usize = 50;
@@ -155,7 +153,7 @@ fn run_plan(plan: &PaperPlan, nominal: &[Option<(ConicityFunction, f64)>]) -> Ve
         .iter()
         .map(|&(si, _)| configs_of(si).len() as u64)
         .sum();
-    let bar = super::progress_bar(total, "runs");
+    let bar = super::console::progress_bar(total, "runs");
     let results = Mutex::new(Vec::new());
     units.par_iter().for_each(|&(si, seed)| {
         let (name, base) = &plan.scenarios[si];
@@ -215,7 +213,7 @@ fn run_service_study(cases: &[ServiceCase], seeds: &[u64], duration_s: f64) -> V
         .iter()
         .flat_map(|&c| seeds.iter().map(move |&s| (c, s)))
         .collect();
-    let bar = super::progress_bar(units.len() as u64, "runs");
+    let bar = super::console::progress_bar(units.len() as u64, "runs");
     let config = EstimatorConfig::default();
     let mut runs: Vec<ServiceRun> = units
         .par_iter()

@@ -43,7 +43,9 @@ use rayon::prelude::*;
 use crate::cli::SimulateFleetArgs;
 use crate::error::{Result, ToolError};
 use crate::fleet::MANIFEST_COLUMNS;
-use crate::fleet_spec::{BaseScenario, Date, FleetSpec, MAX_DEPTH_MM, WearTarget};
+use crate::fleet_spec::{
+    BaseScenario, Date, FleetSpec, MAX_DEPTH_MM, WearTarget, paper_scenario_text,
+};
 use crate::hollow_wear::{HollowShape, HollowWornS1002};
 use crate::io::{AtomicFile, write_atomic};
 
@@ -68,16 +70,6 @@ pub const PROFILE_STEP_MM: f64 = 0.1;
 /// The estimator configuration written next to the manifest.
 pub const CONFIG_FILE: &str = "fleet_config.toml";
 
-/// The paper scenario of that name as shipped in `scenarios/`, if it is one.
-pub fn paper_scenario_text(name: &str) -> Option<&'static str> {
-    match name {
-        "tangent-1in40" => Some(include_str!("../../scenarios/tangent-1in40.toml")),
-        "tangent-1in30" => Some(include_str!("../../scenarios/tangent-1in30.toml")),
-        "curves-s1002-1in40" => Some(include_str!("../../scenarios/curves-s1002-1in40.toml")),
-        _ => None,
-    }
-}
-
 /// Runs the command.
 ///
 /// # Errors
@@ -95,7 +87,7 @@ pub fn run(args: &SimulateFleetArgs) -> Result<()> {
         std::fs::create_dir_all(&d).map_err(|e| ToolError::io(&d, e))?;
     }
     let started = std::time::Instant::now();
-    let bar = super::progress_bar(plan.len() as u64, "recordings");
+    let bar = super::console::progress_bar(plan.len() as u64, "recordings");
     let results: Vec<Result<[f64; 2]>> = plan
         .par_iter()
         .map(|rec| {
@@ -157,7 +149,7 @@ pub fn run(args: &SimulateFleetArgs) -> Result<()> {
         started.elapsed().as_secs_f64(),
         dir.display()
     );
-    super::emit(&format!(
+    super::console::emit(&format!(
         "{}\n{}\n",
         manifest_path.display(),
         truth_path.display()

@@ -4,12 +4,12 @@
 //! discretisation, and the track's alignment as an input (`unknown`,
 //! `exact`, `recorded`).
 
-pub mod config;
+pub mod conicity_estimator;
 pub mod discrete;
-pub mod experiment;
-pub mod fast;
+pub mod estimator_config;
+pub mod fast_model;
+pub mod filter_factory;
 pub mod model;
-pub mod paper;
 pub mod parameter_process;
 pub mod profile_config;
 pub mod profile_estimator;
@@ -18,20 +18,16 @@ pub mod profile_model;
 pub mod profile_prior;
 pub mod record_filter;
 pub mod record_offset;
-pub mod run;
-pub mod service;
+mod setup;
 pub mod speed_from_distance;
 mod step_table;
 pub mod track_input;
 
-pub use config::{
+pub use conicity_estimator::{ConicityEstimator, StepEstimate};
+pub use discrete::DiscreteModel;
+pub use estimator_config::{
     Discretisation, EstimatorConfig, FilterKind, InitialCovariance, ParameterPrediction,
     ProcessNoise, RecordFilter, SensorNoiseModel, TrackGeometry,
-};
-pub use discrete::DiscreteModel;
-pub use experiment::{
-    RunFailure, RunMetrics, RunOutput, SeriesRow, SimulatedRun, nominal_contact, run_estimation,
-    run_on,
 };
 pub use model::{AlignmentModel, ConicityModel, N_MEASUREMENTS, alignment_error_index};
 pub use parameter_process::{RailParameterProcess, SmoothConicity};
@@ -41,6 +37,6 @@ pub use profile_functional::Reported;
 pub use record_offset::{
     OFFSET_SIGNIFICANCE, OffsetFound, OffsetSample, OffsetSearch, search_record_offset,
 };
-pub use run::{ConicityEstimator, EstimatorSetup, StepEstimate};
+pub use setup::EstimatorSetup;
 pub use speed_from_distance::{SPEED_WINDOW_S, SpeedFromDistance};
 pub use track_input::{AlignmentRecord, RecordErrorModel};

@@ -35,8 +35,8 @@ use faer::Mat;
 use kalman::small::SmallStaticJointEkf;
 use kalman::{JointEkfConfig, NisMonitor, NisWindowConfig, StepReport, diag};
 
-use super::config::{EstimatorConfig, TrackGeometry};
 use super::discrete::DiscreteModel;
+use super::estimator_config::{EstimatorConfig, TrackGeometry};
 use super::model::{AlignmentModel, N_MEASUREMENTS, alignment_error_index};
 use super::profile_config::{KNOT_HALF_WIDTH_MM, KNOT_STEP_MM, ProfileSettings};
 use super::profile_functional::{
@@ -44,7 +44,7 @@ use super::profile_functional::{
 };
 use super::profile_model::{KnotGrid, ProfileConicityModel, ProfileLayout};
 use super::profile_prior::{CONSIDERED_NUISANCE, ESTIMATED_NUISANCE, nuisance_order, prior};
-use super::run::{
+use super::setup::{
     EstimatorSetup, initial_variances, process_noise_diagonal, push_wheelset_innovations,
 };
 use crate::vehicle::State;
