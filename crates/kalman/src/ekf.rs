@@ -4,6 +4,7 @@
 use faer::{Mat, MatRef};
 
 use crate::adaptive::NoiseAdaptation;
+use crate::backend::simd::{Arithmetic, Fused256, Fused512, Plain, SimdLevel, check_level};
 use crate::backend::{Backend, Dynamic, Fixed, MatrixStorage, VectorStorage};
 use crate::bounds::Bounds;
 use crate::checkpoint::{self, EkfCheckpoint, MatrixData};
@@ -12,7 +13,6 @@ use crate::diagnostics::{NisMonitor, NisWindowConfig, StepReport};
 use crate::error::{check_dim, check_finite};
 use crate::linalg;
 use crate::model::{MeasurementJacobian, ProcessJacobian};
-use crate::small::{Arithmetic, Fused256, Fused512, Plain, SimdLevel, check_level};
 use crate::update::{self, UpdateStats, UpdateWorkspace};
 use crate::{KalmanError, Result, Scalar};
 

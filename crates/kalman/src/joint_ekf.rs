@@ -6,6 +6,7 @@ use std::fmt::Debug;
 use faer::{Mat, MatMut, MatRef};
 
 use crate::adaptive::NoiseAdaptation;
+use crate::backend::fixed::SimdLevel;
 use crate::backend::{Backend, Dynamic, Fixed};
 use crate::bounds::Bounds;
 use crate::checkpoint::EkfCheckpoint;
@@ -19,7 +20,6 @@ use crate::model::{
     ConstantParameters, Dims, Measurement, MeasurementJacobian, MeasurementParamJacobian,
     ParameterProcess, ParameterProcessJacobian, Process, ProcessJacobian, ProcessParamJacobian,
 };
-use crate::small::SimdLevel;
 use crate::{KalmanError, Result, Scalar};
 
 /// Where `z = [x; θ]` splits: the sizes known at run time

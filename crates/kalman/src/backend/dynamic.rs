@@ -6,8 +6,8 @@ use super::{Backend, MatrixStorage, sealed};
 use crate::Result;
 use crate::Scalar;
 use crate::adaptive;
+use crate::backend::simd::Arithmetic;
 use crate::covariance::CovarianceUpdate;
-use crate::small::Arithmetic;
 use crate::update::{self, UpdateStats, UpdateWorkspace};
 
 /// Sizes known at run time: faer matrices, blocked products and Cholesky

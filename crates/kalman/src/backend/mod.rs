@@ -39,7 +39,8 @@
 //! ```
 
 mod dynamic;
-mod fixed;
+pub(crate) mod fixed;
+pub(crate) mod simd;
 mod storage;
 
 use std::fmt::Debug;
@@ -51,9 +52,9 @@ pub use fixed::Fixed;
 pub use storage::{MatrixStorage, VectorStorage};
 
 use crate::covariance::CovarianceUpdate;
-use crate::small::Arithmetic;
 use crate::update::UpdateStats;
 use crate::{Result, Scalar};
+use simd::Arithmetic;
 
 mod sealed {
     pub trait Sealed {}

@@ -7,7 +7,9 @@ use std::fmt::Debug;
 use faer::{Mat, MatMut, MatRef};
 
 use crate::Scalar;
-use crate::small::{ArrayMatrix, first_bad_row, view, view_mut};
+use crate::backend::fixed::matrix::{
+    ArrayMatrix, fill_zero, first_bad_row, from_view, view, view_mut,
+};
 
 /// A vector of a backend: `Vec<T>` or `[T; N]`.
 pub trait VectorStorage<T>:
@@ -114,7 +116,7 @@ impl<T: Scalar, const R: usize, const C: usize> MatrixStorage<T> for ArrayMatrix
         ArrayMatrix([[value; R]; C])
     }
     fn copied(a: MatRef<'_, T>) -> Self {
-        crate::small::from_view(a)
+        from_view(a)
     }
     #[inline(always)]
     fn view(&self) -> MatRef<'_, T> {
@@ -126,7 +128,7 @@ impl<T: Scalar, const R: usize, const C: usize> MatrixStorage<T> for ArrayMatrix
     }
     #[inline(always)]
     fn fill_zero(&mut self) {
-        crate::small::fill_zero(self);
+        fill_zero(self);
     }
     #[inline(always)]
     fn first_bad_row(&self) -> Option<usize> {

@@ -2,12 +2,12 @@
 
 use faer::MatRef;
 
-use super::arrays::{self as common, check_size};
-use super::kernels::{self, Init};
-use super::matrix::{self, ArrayMatrix, view, zeros};
-use super::simd::{Arithmetic, Fused256, Fused512, Plain, SimdLevel};
-use super::update::SmallUpdate;
 use crate::adaptive::NoiseAdaptation;
+use crate::backend::fixed::arrays::{self as common, check_size};
+use crate::backend::fixed::kernels::{self, Init};
+use crate::backend::fixed::matrix::{self, ArrayMatrix, view, zeros};
+use crate::backend::fixed::update::SmallUpdate;
+use crate::backend::simd::{Arithmetic, Fused256, Fused512, Plain, SimdLevel};
 use crate::bounds::Bounds;
 use crate::checkpoint::{self, DualEkfCheckpoint};
 use crate::covariance::CovarianceUpdate;
@@ -357,7 +357,7 @@ where
     /// Runs the step at `level` instead of the detected one. Errors if the
     /// CPU does not support it.
     pub fn with_simd_level(mut self, level: SimdLevel) -> Result<Self> {
-        super::simd::check_level(level)?;
+        crate::backend::simd::check_level(level)?;
         self.level = level;
         Ok(self)
     }
@@ -587,10 +587,10 @@ where
             for (dx, x1) in ws.x_prior.iter_mut().zip(&ws.x_post) {
                 *dx = *x1 - *dx;
             }
-            super::adaptive::adapt_q(&mut self.q_x, alpha, &ws.x_prior);
+            crate::backend::fixed::adaptive::adapt_q(&mut self.q_x, alpha, &ws.x_prior);
         }
         if let (Some(alpha), true) = (adapt_r, stats.dof > 0) {
-            super::adaptive::adapt_r(
+            crate::backend::fixed::adaptive::adapt_r(
                 &mut self.r_x,
                 alpha,
                 &ws.upd_x.active[..stats.dof],

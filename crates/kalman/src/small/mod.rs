@@ -39,25 +39,11 @@
 // Numerical kernels index several arrays with the same loop variables.
 #![allow(clippy::needless_range_loop)]
 
-mod adaptive;
-mod arrays;
 mod dual;
-mod kernels;
-mod matrix;
-mod simd;
 mod static_joint;
-mod symmetrize;
-mod update;
 
+pub use crate::backend::fixed::SimdLevel;
 pub use crate::ekf::SmallEkf;
 pub use crate::joint_ekf::SmallJointEkf;
 pub use dual::SmallDualEkf;
-pub use simd::SimdLevel;
 pub use static_joint::SmallStaticJointEkf;
-
-// The kernels of the fixed backend (`crate::backend::Fixed`).
-pub(crate) use adaptive::{adapt_q, adapt_r};
-pub(crate) use kernels::predict_covariance;
-pub(crate) use matrix::{ArrayMatrix, fill_zero, first_bad_row, from_view, view, view_mut};
-pub(crate) use simd::{Arithmetic, Fused256, Fused512, Plain, check_level};
-pub(crate) use update::SmallUpdate;

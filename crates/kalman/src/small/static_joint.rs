@@ -47,10 +47,10 @@
 
 use faer::{MatMut, MatRef};
 
-use super::arrays::{self as common, check_size};
-use super::kernels::{Init, axpy_upper, chunk_block, upper_fits};
-use super::matrix::{self, ArrayMatrix, view};
-use super::simd::{Arithmetic, Fused256, Fused512, Plain, SimdLevel};
+use crate::backend::fixed::arrays::{self as common, check_size};
+use crate::backend::fixed::kernels::{Init, axpy_upper, chunk_block, upper_fits};
+use crate::backend::fixed::matrix::{self, ArrayMatrix, view};
+use crate::backend::simd::{Arithmetic, Fused256, Fused512, Plain, SimdLevel};
 use crate::bounds::Bounds;
 use crate::checkpoint::{self, EkfCheckpoint, MatrixData};
 use crate::covariance::{CovarianceRepair, CovarianceUpdate};
@@ -442,7 +442,7 @@ where
     /// Runs the step at `level` instead of the detected one (e.g. the
     /// baseline, to compare). Errors if the CPU does not support it.
     pub fn with_simd_level(mut self, level: SimdLevel) -> Result<Self> {
-        super::simd::check_level(level)?;
+        crate::backend::simd::check_level(level)?;
         self.level = level;
         Ok(self)
     }

@@ -7,11 +7,11 @@
 //! contiguous column of compile-time length and vectorises without
 //! reordering any sum (the result does not depend on the vector width).
 //! Everything is `#[inline(always)]` so that it is compiled for the
-//! instruction set of the step it is inlined into ([`super::simd`]).
+//! instruction set of the step it is inlined into ([`crate::backend::simd`]).
 
 use super::matrix::{ArrayMatrix, zeros};
-use super::simd::Arithmetic;
 use crate::Scalar;
+use crate::backend::simd::Arithmetic;
 
 /// The first pivot of `a = L D Lᵀ` (unit lower `L`, from the lower
 /// triangle of `a`) that is not positive and finite, if any: the
@@ -306,9 +306,9 @@ pub(crate) fn predict_covariance_identity<K: Arithmetic, T: Scalar, const N: usi
 
 #[cfg(test)]
 mod tests {
-    use super::super::simd::{Fused256, Fused512, Plain};
     use super::super::symmetrize::tests::matrix;
     use super::*;
+    use crate::backend::simd::{Fused256, Fused512, Plain};
 
     /// `F P Fᵀ + Q` by the upper-triangle path against the full product:
     /// the upper triangle bit for bit (the same sums in the same order),

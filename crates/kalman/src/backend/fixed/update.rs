@@ -28,7 +28,7 @@
 
 use super::kernels::{Init, axpy_columns, axpy_upper, upper_fits};
 use super::matrix::ArrayMatrix;
-use super::simd::Arithmetic;
+use crate::backend::simd::Arithmetic;
 use crate::covariance::CovarianceUpdate;
 use crate::update::UpdateStats;
 use crate::{KalmanError, Result, Scalar};

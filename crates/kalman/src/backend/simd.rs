@@ -14,10 +14,10 @@
 //! bits; a filter keeps its level for its life, so a restored checkpoint
 //! resumes bit for bit on the same machine.
 
-use super::matrix::ArrayMatrix;
+use super::fixed::matrix::ArrayMatrix;
 #[cfg(target_arch = "x86_64")]
-use super::symmetrize::as_f64;
-use super::symmetrize::{mirror_lower_pairs, mirror_pairs, scalar_pairs};
+use super::fixed::symmetrize::as_f64;
+use super::fixed::symmetrize::{mirror_lower_pairs, mirror_pairs, scalar_pairs};
 use crate::{KalmanError, Result, Scalar};
 
 /// The instruction-set level a fixed-size filter runs its step with.
@@ -141,7 +141,7 @@ impl Arithmetic for Fused256 {
         if let Some(a) = as_f64(a) {
             // SAFETY: this level runs only where AVX2 is present (trait
             // docs).
-            unsafe { super::symmetrize::x86::symmetrize_avx2(a) };
+            unsafe { super::fixed::symmetrize::x86::symmetrize_avx2(a) };
             return;
         }
         scalar_pairs(a, 0);
@@ -151,7 +151,7 @@ impl Arithmetic for Fused256 {
         #[cfg(target_arch = "x86_64")]
         if let Some(a) = as_f64(a) {
             // SAFETY: as for `symmetrize`.
-            unsafe { super::symmetrize::x86_mirror4::mirror_avx2(a) };
+            unsafe { super::fixed::symmetrize::x86_mirror4::mirror_avx2(a) };
             return;
         }
         mirror_pairs(a, 0);
@@ -161,7 +161,7 @@ impl Arithmetic for Fused256 {
         #[cfg(target_arch = "x86_64")]
         if let Some(a) = as_f64(a) {
             // SAFETY: as for `symmetrize`.
-            unsafe { super::symmetrize::x86_mirror4::mirror_lower_avx2(a) };
+            unsafe { super::fixed::symmetrize::x86_mirror4::mirror_lower_avx2(a) };
             return;
         }
         mirror_lower_pairs(a, 0);
@@ -180,7 +180,7 @@ impl Arithmetic for Fused512 {
         if let Some(a) = as_f64(a) {
             // SAFETY: this level runs only where AVX-512 F is present
             // (trait docs).
-            unsafe { super::symmetrize::x86::symmetrize_avx512(a) };
+            unsafe { super::fixed::symmetrize::x86::symmetrize_avx512(a) };
             return;
         }
         scalar_pairs(a, 0);
@@ -190,7 +190,7 @@ impl Arithmetic for Fused512 {
         #[cfg(target_arch = "x86_64")]
         if let Some(a) = as_f64(a) {
             // SAFETY: as for `symmetrize`.
-            unsafe { super::symmetrize::x86::mirror_avx512(a) };
+            unsafe { super::fixed::symmetrize::x86::mirror_avx512(a) };
             return;
         }
         mirror_pairs(a, 0);
@@ -200,7 +200,7 @@ impl Arithmetic for Fused512 {
         #[cfg(target_arch = "x86_64")]
         if let Some(a) = as_f64(a) {
             // SAFETY: as for `symmetrize`.
-            unsafe { super::symmetrize::x86::mirror_lower_avx512(a) };
+            unsafe { super::fixed::symmetrize::x86::mirror_lower_avx512(a) };
             return;
         }
         mirror_lower_pairs(a, 0);

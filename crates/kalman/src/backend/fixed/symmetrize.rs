@@ -75,8 +75,8 @@ pub(crate) fn as_f64<T: Scalar, const N: usize>(
 pub(crate) mod x86 {
     use std::arch::x86_64::*;
 
-    use super::{mirror_pairs, scalar_pairs};
-    use crate::small::matrix::ArrayMatrix;
+    use crate::backend::fixed::matrix::ArrayMatrix;
+    use crate::backend::fixed::symmetrize::{mirror_pairs, scalar_pairs};
 
     /// Transposes the 8 × 8 block whose columns are `r` (entry k of `r[c]`
     /// is row k, column c) into columns of the transpose.
@@ -247,7 +247,7 @@ pub(crate) mod x86 {
                 }
             }
         }
-        super::mirror_lower_pairs(a, 8 * nb);
+        crate::backend::fixed::symmetrize::mirror_lower_pairs(a, 8 * nb);
     }
 
     /// Transposes the 4 × 4 block whose columns are `r`.
@@ -489,9 +489,9 @@ pub(crate) mod tests {
 pub(crate) mod x86_mirror4 {
     use std::arch::x86_64::*;
 
-    use super::mirror_pairs;
-    use super::x86::{load4, store4, transpose4};
-    use crate::small::matrix::ArrayMatrix;
+    use crate::backend::fixed::matrix::ArrayMatrix;
+    use crate::backend::fixed::symmetrize::mirror_pairs;
+    use crate::backend::fixed::symmetrize::x86::{load4, store4, transpose4};
 
     /// The upper triangle copied onto the lower one, in 4 × 4 blocks.
     #[inline]
@@ -536,6 +536,6 @@ pub(crate) mod x86_mirror4 {
                 store4(a, bj, bi, transpose4(load4(a, bi, bj)));
             }
         }
-        super::mirror_lower_pairs(a, 4 * nb);
+        crate::backend::fixed::symmetrize::mirror_lower_pairs(a, 4 * nb);
     }
 }

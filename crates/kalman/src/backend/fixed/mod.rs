@@ -1,14 +1,32 @@
-//! The compile-time-sized backend: stack arrays and the SIMD kernels of
-//! [`crate::small`].
+//! The compile-time-sized backend: stack arrays of compile-time shape
+//! ([`matrix`]), products in axpy form ([`kernels`]), the rank-m Joseph
+//! update ([`update`]), in-register symmetrisation ([`symmetrize`]), and
+//! the step compiled per SIMD level (`backend::simd`).
+
+// Numerical kernels index several arrays with the same loop variables.
+#![allow(clippy::needless_range_loop)]
+
+pub(crate) mod adaptive;
+pub(crate) mod arrays;
+pub(crate) mod kernels;
+pub(crate) mod matrix;
+pub(crate) mod symmetrize;
+pub(crate) mod update;
+
+pub use crate::backend::simd::SimdLevel;
 
 use faer::MatRef;
 
 use super::{Backend, sealed};
+use crate::backend::simd::Arithmetic;
 use crate::covariance::CovarianceUpdate;
 use crate::error::check_dim;
-use crate::small::{self, Arithmetic, ArrayMatrix, SmallUpdate};
 use crate::update::UpdateStats;
 use crate::{Result, Scalar};
+use adaptive::{adapt_q, adapt_r};
+use kernels::predict_covariance;
+use matrix::ArrayMatrix;
+use update::SmallUpdate;
 
 /// `N` states and `M` measurement components fixed at compile time: stack
 /// arrays and the run-time-dispatched SIMD kernels (see the
@@ -48,7 +66,7 @@ impl<T: Scalar, const N: usize, const M: usize> Backend<T> for Fixed<N, M> {
         fp: &mut ArrayMatrix<T, N, N>,
         out: &mut ArrayMatrix<T, N, N>,
     ) {
-        small::predict_covariance::<K, T, N>(f, p, q, fp, out);
+        predict_covariance::<K, T, N>(f, p, q, fp, out);
     }
 
     #[inline(always)]
@@ -92,7 +110,7 @@ impl<T: Scalar, const N: usize, const M: usize> Backend<T> for Fixed<N, M> {
     }
 
     fn adapt_q(q: &mut ArrayMatrix<T, N, N>, alpha: f64, dx: &[T; N]) {
-        small::adapt_q(q, alpha, dx);
+        adapt_q(q, alpha, dx);
     }
 
     fn adapt_r(
@@ -102,6 +120,6 @@ impl<T: Scalar, const N: usize, const M: usize> Backend<T> for Fixed<N, M> {
         residual: &[T; M],
         p_post: &ArrayMatrix<T, N, N>,
     ) {
-        small::adapt_r(r, alpha, &upd.active[..upd.used], residual, &upd.ht, p_post);
+        adapt_r(r, alpha, &upd.active[..upd.used], residual, &upd.ht, p_post);
     }
 }
