@@ -15,6 +15,15 @@
 //! - [`NumericJacobians`] for models without analytic Jacobians and a
 //!   [Jacobian checker](check_model_jacobians) for models with them ([`check_state_model_jacobians`] for models without parameters).
 //!
+//! The EKF and the joint EKF run on either linear-algebra [`backend`]:
+//! [`Dynamic`](backend::Dynamic) (faer matrices sized at run time; [`Ekf`],
+//! [`JointEkf`]) or [`Fixed`](backend::Fixed) (stack arrays sized at
+//! compile time, SIMD kernels chosen at run time; [`SmallEkf`],
+//! [`SmallJointEkf`]), with one code path: [`ExtendedKalmanFilter`] and
+//! [`JointExtendedKalmanFilter`] take the backend as a type parameter. (The
+//! dual EKF and the static-parameter joint EKF are still written once per
+//! storage: [`DualEkf`] and [`small::SmallDualEkf`], [`small::SmallStaticJointEkf`].)
+//!
 //! Models implement small capability traits ([`Process`],
 //! [`ProcessJacobian`], [`Measurement`], ...; see [`model`]) and are generic
 //! over the scalar ([`Scalar`]: `f64` or `f32`). Filters state what they

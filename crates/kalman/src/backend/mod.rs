@@ -1,9 +1,12 @@
 //! Linear-algebra backends: where a filter keeps its matrices and which
 //! kernels compute its products and its measurement update.
 //!
-//! Every filter of this crate is written once, generic over a
-//! [`Backend`], in the manner of nalgebra's `Dim`: one code path, two
-//! storages.
+//! The EKF ([`ExtendedKalmanFilter`](crate::ExtendedKalmanFilter)) and the
+//! joint EKF ([`JointExtendedKalmanFilter`](crate::JointExtendedKalmanFilter))
+//! are written once, generic over a [`Backend`], in the manner of
+//! nalgebra's `Dim`: one code path, two storages. (The dual EKF and the
+//! static-parameter joint EKF are not yet: `DualEkf` and
+//! `small::SmallDualEkf` are two copies.)
 //!
 //! - [`Dynamic`]: sizes known at run time; faer matrices, faer's blocked
 //!   products and Cholesky factorisation. The choice for large models

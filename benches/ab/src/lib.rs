@@ -1,0 +1,1 @@
+//! Empty: the A/B harness is the bench `paired`.
