@@ -431,6 +431,24 @@ where
         })
     }
 
+    /// Time update of the augmented state: `z⁻ = [f(x, θ, u, Δt);
+    /// f_θ(x, θ, u, Δt)]`, `P⁻ = F_z P F_zᵀ + Q_z`. Atomic.
+    pub fn predict(&mut self, u: &[T], dt: T) -> Result<()> {
+        self.ekf.predict(u, dt)
+    }
+
+    /// Measurement update of the augmented state (non-finite components
+    /// are missing). `predict` then `update` is [`step`](Self::step).
+    pub fn update(&mut self, y: &[T]) -> Result<StepReport<T>> {
+        self.ekf.update(y)
+    }
+
+    /// [`update`](Self::update) using only the components where `mask` is
+    /// true.
+    pub fn update_masked(&mut self, y: &[T], mask: Option<&[bool]>) -> Result<StepReport<T>> {
+        self.ekf.update_masked(y, mask)
+    }
+
     /// One joint-EKF step. Atomic: on error nothing changes.
     pub fn step(&mut self, u: &[T], dt: T, y: &[T]) -> Result<StepReport<T>> {
         self.ekf.step(u, dt, y)

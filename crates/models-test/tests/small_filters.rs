@@ -584,6 +584,50 @@ fn joint_ekf_agrees_with_the_general_path() {
     check_joint::<3, 5, 2>(51);
 }
 
+/// The joint EKF's `predict` then `update` is its `step`, bit for bit, on
+/// both backends (the step is those two phases committed together).
+#[test]
+fn joint_ekf_predict_then_update_is_its_step() {
+    const N: usize = 3;
+    let model = Dense::new(N, 2, 71);
+    let run = data(&model, 80, 72);
+    let config = JointEkfConfig::new(
+        vec![0.0; N],
+        diag(&vec![1.0; N]),
+        diag(&vec![1e-4; N]),
+        diag(&vec![2.5e-3; 2]),
+        vec![0.5, 0.1],
+        diag(&[0.5, 0.5]),
+        diag(&[1e-6, 1e-6]),
+    );
+    let mut stepped = JointEkf::new(model.clone(), config.clone()).unwrap();
+    let mut phased = JointEkf::new(model.clone(), config.clone()).unwrap();
+    type Fast = SmallJointEkf<f64, Dense, ConstantParameters, N, 2, 5, 2>;
+    let mut fast_stepped = Fast::new(model.clone(), config.clone()).unwrap();
+    let mut fast_phased = Fast::new(model, config).unwrap();
+    for (u, y) in &run {
+        let a = stepped.step(u, 1.0, y).unwrap();
+        phased.predict(u, 1.0).unwrap();
+        let b = phased.update(y).unwrap();
+        assert_eq!((a.nis, a.dof), (b.nis, b.dof));
+        assert_eq!(stepped.state(), phased.state());
+        assert_eq!(stepped.params(), phased.params());
+        assert_eq!(
+            flat(stepped.augmented_covariance()),
+            flat(phased.augmented_covariance())
+        );
+        let a = fast_stepped.step(u, 1.0, y).unwrap();
+        fast_phased.predict(u, 1.0).unwrap();
+        let b = fast_phased.update(y).unwrap();
+        assert_eq!((a.nis, a.dof), (b.nis, b.dof));
+        assert_eq!(fast_stepped.state(), fast_phased.state());
+        assert_eq!(
+            flat(fast_stepped.augmented_covariance()),
+            flat(fast_phased.augmented_covariance())
+        );
+    }
+}
+
 #[test]
 fn ekf_agrees_with_the_general_path_including_predict_and_update_alone() {
     let model = Dense::new(8, 3, 61);
