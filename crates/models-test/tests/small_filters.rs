@@ -593,9 +593,9 @@ fn joint_ekf_predict_then_update_is_its_step() {
     let run = data(&model, 80, 72);
     let config = JointEkfConfig::new(
         vec![0.0; N],
-        diag(&vec![1.0; N]),
-        diag(&vec![1e-4; N]),
-        diag(&vec![2.5e-3; 2]),
+        diag(&[1.0; N]),
+        diag(&[1e-4; N]),
+        diag(&[2.5e-3; 2]),
         vec![0.5, 0.1],
         diag(&[0.5, 0.5]),
         diag(&[1e-6, 1e-6]),
