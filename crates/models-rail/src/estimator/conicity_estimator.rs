@@ -113,13 +113,7 @@ impl LinearEstimator {
     /// function for Eq. 35, ...); filter construction errors.
     pub fn new(config: &EstimatorConfig, setup: EstimatorSetup) -> Result<Self> {
         config.validate()?;
-        let dt = setup.sample_period_s;
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(RailError::invalid(
-                "sample_period_s",
-                format!("must be positive, got {dt}"),
-            ));
-        }
+        let dt = setup.checked_sample_period_s()?;
         let v = setup.speed_mps;
         let alignment = match config.track_geometry {
             TrackGeometry::Unknown => AlignmentModel::Ignored,

@@ -321,13 +321,7 @@ impl ProfileEstimator {
         config.validate()?;
         let settings = config.profile;
         settings.validate()?;
-        let dt = setup.sample_period_s;
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(RailError::invalid(
-                "sample_period_s",
-                format!("must be positive, got {dt}"),
-            ));
-        }
+        let dt = setup.checked_sample_period_s()?;
         let v = setup.speed_mps;
         let alignment = match config.track_geometry {
             TrackGeometry::Unknown => {

@@ -52,6 +52,20 @@ impl EstimatorSetup {
             alignment_record: None,
         }
     }
+
+    /// The sample period (s), checked finite and positive (both
+    /// estimators divide by it and build their step tables for it).
+    pub(super) fn checked_sample_period_s(&self) -> crate::error::Result<f64> {
+        let dt = self.sample_period_s;
+        if dt.is_finite() && dt > 0.0 {
+            Ok(dt)
+        } else {
+            Err(crate::error::RailError::invalid(
+                "sample_period_s",
+                format!("must be positive, got {dt}"),
+            ))
+        }
+    }
 }
 
 /// Pushes each axle-box accelerometer's normalised innovation `d_i²/S_ii`
@@ -112,4 +126,35 @@ pub(super) fn process_noise_diagonal(config: &EstimatorConfig, dt: f64) -> Vec<f
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimator::{ConicityEstimator, ContactModel, ProfileEstimator};
+
+    /// Both estimators refuse a sample period that is not finite and
+    /// positive with the same located error, and take a good one.
+    #[test]
+    fn a_bad_sample_period_is_refused_by_both_estimators() {
+        let scenario = Scenario::paper("tangent-1in40").unwrap();
+        for dt in [0.0, -1e-3, f64::NAN, f64::INFINITY] {
+            let setup = EstimatorSetup {
+                sample_period_s: dt,
+                ..EstimatorSetup::for_scenario(&scenario)
+            };
+            let message = setup.checked_sample_period_s().unwrap_err().to_string();
+            assert!(message.contains("sample_period_s"), "{message}");
+            let linear = ConicityEstimator::new(&EstimatorConfig::default(), setup.clone());
+            assert_eq!(linear.err().unwrap().to_string(), message);
+            let profile_config = EstimatorConfig {
+                contact: ContactModel::Profile,
+                ..Default::default()
+            };
+            let profile = ProfileEstimator::new(&profile_config, setup);
+            assert_eq!(profile.err().unwrap().to_string(), message);
+        }
+        let setup = EstimatorSetup::for_scenario(&scenario);
+        assert_eq!(setup.checked_sample_period_s().unwrap(), 1e-3);
+    }
 }
