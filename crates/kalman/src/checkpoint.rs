@@ -7,7 +7,7 @@
 //! bincode-like binary formats do; with `serde_json` enable its
 //! `float_roundtrip` feature (its default parser may be off by one ulp).
 
-use faer::{Mat, MatMut, MatRef};
+use faer::{MatMut, MatRef};
 use serde::{Deserialize, Serialize};
 
 use crate::diagnostics::NisMonitor;
@@ -40,11 +40,6 @@ impl<T: Scalar> MatrixData<T> {
             ncols: m.ncols(),
             data,
         }
-    }
-
-    /// Writes the entries into `dst`, checking the shape against it.
-    pub(crate) fn write_into(&self, what: &'static str, dst: &mut Mat<T>) -> Result<()> {
-        self.write_view(what, dst.as_mut())
     }
 
     /// Writes the entries into the view `dst`, checking the shape against it.

@@ -1,17 +1,20 @@
 //! The dual extended Kalman filter (Wan & Nelson): a state EKF and a
 //! parameter EKF run in parallel on the same innovation (paper Eqs. 19–31).
 
-use faer::{Accum, Mat, MatRef};
+use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
-use crate::adaptive::{self, NoiseAdaptation};
+use crate::adaptive::NoiseAdaptation;
+use crate::backend::simd::{Arithmetic, SimdLevel, SimdTask, check_level, run_at};
+use crate::backend::{
+    Backend, DualBackend, DualWorkspace, Dynamic, FixedDual, MatrixStorage, ParamOf, StateOf,
+    VectorStorage,
+};
 use crate::bounds::Bounds;
 use crate::checkpoint::{self, DualEkfCheckpoint, MatrixData};
 use crate::covariance::{CovarianceRepair, CovarianceUpdate, RepairWorkspace};
 use crate::diagnostics::{NisMonitor, NisWindowConfig, StepReport};
-use crate::ekf::{
-    first_bad_row, innovation, predict_state, report_with_repair, scatter_innovation_covariance,
-};
+use crate::ekf::{innovation, no_report, report_with_repair};
 use crate::error::{check_dim, check_finite};
 use crate::estimator::ParameterEstimator;
 use crate::linalg;
@@ -19,7 +22,7 @@ use crate::model::{
     ConstantParameters, MeasurementJacobian, MeasurementParamJacobian, ParameterProcessJacobian,
     ProcessJacobian, ProcessParamJacobian,
 };
-use crate::update::{self, UpdateWorkspace};
+use crate::update::UpdateStats;
 use crate::{KalmanError, Result, Scalar};
 
 /// How the parameter filter's measurement Jacobian `H_θ` is formed.
@@ -37,7 +40,7 @@ pub enum ParamJacobianMode {
     Recurrent,
 }
 
-/// Configuration of a [`DualEkf`].
+/// Configuration of a dual EKF ([`DualEkf`], [`SmallDualEkf`]).
 #[derive(Debug, Clone)]
 pub struct DualEkfConfig<T> {
     /// Initial state `x₀` (n).
@@ -145,87 +148,117 @@ impl<T: Scalar> DualEkfConfig<T> {
     }
 }
 
-#[derive(Debug)]
-struct Workspace<T> {
-    theta_prior: Vec<T>,
-    p_theta_prior: Mat<T>,
-    theta_post: Vec<T>,
-    p_theta_post: Mat<T>,
-    f_tt: Mat<T>,
-    f_tx: Mat<T>,
-    ftp: Mat<T>,
-    x_prior: Vec<T>,
-    p_x_prior: Mat<T>,
-    x_post: Vec<T>,
-    p_x_post: Mat<T>,
-    f: Mat<T>,
-    fp: Mat<T>,
-    f_theta: Mat<T>,
-    w_prior: Mat<T>,
-    w_post: Mat<T>,
-    hw: Mat<T>,
-    h: Mat<T>,
-    h_theta: Mat<T>,
-    yhat: Vec<T>,
-    innovation: Vec<T>,
-    residual: Vec<T>,
-    s_full: Mat<T>,
-    r_tmp: Mat<T>,
-    r_hph: Mat<T>,
-    upd_x: UpdateWorkspace<T>,
-    upd_theta: UpdateWorkspace<T>,
+/// What one dispatched call does.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Op {
+    Predict,
+    Update,
+    Step,
 }
 
-impl<T: Scalar> Workspace<T> {
-    fn new(n: usize, p: usize, m: usize) -> Self {
-        Self {
-            theta_prior: vec![T::zero(); p],
-            p_theta_prior: Mat::zeros(p, p),
-            theta_post: vec![T::zero(); p],
-            p_theta_post: Mat::zeros(p, p),
-            f_tt: Mat::zeros(p, p),
-            f_tx: Mat::zeros(p, n),
-            ftp: Mat::zeros(p, p),
-            x_prior: vec![T::zero(); n],
-            p_x_prior: Mat::zeros(n, n),
-            x_post: vec![T::zero(); n],
-            p_x_post: Mat::zeros(n, n),
-            f: Mat::zeros(n, n),
-            fp: Mat::zeros(n, n),
-            f_theta: Mat::zeros(n, p),
-            w_prior: Mat::zeros(n, p),
-            w_post: Mat::zeros(n, p),
-            hw: Mat::zeros(m, p),
-            h: Mat::zeros(m, n),
-            h_theta: Mat::zeros(m, p),
-            yhat: vec![T::zero(); m],
-            innovation: vec![T::nan(); m],
-            residual: vec![T::zero(); m],
-            s_full: Mat::from_fn(m, m, |_, _| T::nan()),
-            r_tmp: Mat::zeros(n, m),
-            r_hph: Mat::zeros(m, m),
-            upd_x: UpdateWorkspace::new(n, m),
-            upd_theta: UpdateWorkspace::new(p, m),
-        }
-    }
-}
+type XVec<T, B> = <StateOf<T, B> as Backend<T>>::StateVec;
+type XMat<T, B> = <StateOf<T, B> as Backend<T>>::StateMat;
+type TVec<T, B> = <ParamOf<T, B> as Backend<T>>::StateVec;
+type TMat<T, B> = <ParamOf<T, B> as Backend<T>>::StateMat;
+type MMat<T, B> = <StateOf<T, B> as Backend<T>>::MeasMat;
 
-/// The dual EKF: state and parameters estimated by two EKFs in parallel.
-///
-/// Per step (paper Fig. 5): parameter prediction (Eqs. 19–20), state
-/// prediction (21–22), state correction (23–25) and parameter correction
-/// (26–28), both corrections driven by the same innovation
-/// `d = y − h(x⁻, θ⁻)`. The parameter process `PP` is constant by default
-/// (Eq. 33). Allocation-free after construction; every step is atomic.
+/// The dual EKF with its sizes known at run time (faer matrices and
+/// kernels): [`DualExtendedKalmanFilter`] on the [`Dynamic`] backend.
 ///
 /// See `crates/models-test/tests/dual_joint.rs` for a complete example on
 /// the mass–spring–damper model.
+pub type DualEkf<T, M, PP = ConstantParameters> = DualExtendedKalmanFilter<T, M, PP, Dynamic>;
+
+/// The dual EKF for `N` states, `P` parameters and `MM` measurement
+/// components fixed at compile time: [`DualExtendedKalmanFilter`] on the
+/// [`FixedDual`] backend (stack arrays, the two corrections side by side,
+/// the step compiled for the CPU's vector instructions, [`SimdLevel`]).
+/// For small models; the general [`DualEkf`] takes over from a few dozen
+/// states on.
+///
+/// ```
+/// use kalman::small::SmallDualEkf;
+/// use kalman::{diag, ConstantParameters, DualEkf, DualEkfConfig, Dims, Measurement,
+///              MeasurementJacobian, MeasurementParamJacobian, Process, ProcessJacobian,
+///              ProcessParamJacobian, Result};
+/// use kalman::faer::MatMut;
+///
+/// /// x' = a x + u with unknown a, x measured.
+/// struct Gain;
+/// impl Process<f64> for Gain {
+///     fn dims(&self) -> Dims { Dims { states: 1, params: 1, inputs: 1 } }
+///     fn predict(&self, x: &[f64], th: &[f64], u: &[f64], _: f64, o: &mut [f64]) -> Result<()> {
+///         o[0] = th[0] * x[0] + u[0];
+///         Ok(())
+///     }
+/// }
+/// impl ProcessJacobian<f64> for Gain {
+///     fn df_dx(&self, _: &[f64], th: &[f64], _: &[f64], _: f64, mut f: MatMut<'_, f64>) -> Result<()> {
+///         f[(0, 0)] = th[0];
+///         Ok(())
+///     }
+/// }
+/// impl ProcessParamJacobian<f64> for Gain {
+///     fn df_dtheta(&self, x: &[f64], _: &[f64], _: &[f64], _: f64, mut g: MatMut<'_, f64>) -> Result<()> {
+///         g[(0, 0)] = x[0];
+///         Ok(())
+///     }
+/// }
+/// impl Measurement<f64> for Gain {
+///     fn measurement_dim(&self) -> usize { 1 }
+///     fn measure(&self, x: &[f64], _: &[f64], y: &mut [f64]) -> Result<()> {
+///         y[0] = x[0];
+///         Ok(())
+///     }
+/// }
+/// impl MeasurementJacobian<f64> for Gain {
+///     fn dh_dx(&self, _: &[f64], _: &[f64], mut h: MatMut<'_, f64>) -> Result<()> {
+///         h[(0, 0)] = 1.0;
+///         Ok(())
+///     }
+/// }
+/// impl MeasurementParamJacobian<f64> for Gain {
+///     fn dh_dtheta(&self, _: &[f64], _: &[f64], _: MatMut<'_, f64>) -> Result<()> { Ok(()) }
+/// }
+///
+/// let config = DualEkfConfig::new(vec![0.0], diag(&[1.0]), diag(&[1e-4]), diag(&[1e-2]),
+///                                 vec![0.5], diag(&[0.1]), diag(&[1e-6]));
+/// let mut fast = SmallDualEkf::<f64, Gain, ConstantParameters, 1, 1, 1>::new(Gain, config.clone())?;
+/// let mut general = DualEkf::new(Gain, config)?;
+/// for k in 0..50 {
+///     let (u, y) = ([(k as f64 * 0.3).sin()], [(k as f64 * 0.2).cos()]);
+///     fast.step(&u, 1.0, &y)?;
+///     general.step(&u, 1.0, &y)?;
+/// }
+/// // The same filter: the estimates agree to rounding.
+/// assert!((fast.params()[0] - general.params()[0]).abs() < 1e-12);
+/// # Ok::<(), kalman::KalmanError>(())
+/// ```
+pub type SmallDualEkf<T, M, PP, const N: usize, const P: usize, const MM: usize> =
+    DualExtendedKalmanFilter<T, M, PP, FixedDual<N, P, MM>>;
+
+/// The dual EKF (Wan & Nelson): state and parameters estimated by two EKFs
+/// in parallel, on either backend ([`DualEkf`], [`SmallDualEkf`]).
+///
+/// Per step (paper Fig. 5): parameter prediction (Eqs. 19–20), state
+/// prediction (21–22, 29), state correction (23–25) and parameter
+/// correction (26–28, 31), both corrections driven by the same innovation
+/// `d = y − h(x⁻, θ⁻)`, then the noise adaptation (34) and the commit.
+/// The parameter process `PP` is constant by default (Eq. 33), and then
+/// predicted without calls (`θ⁻ = θ`, `P_θ⁻ = P_θ + Q_θ`). The state
+/// prediction asks the model for the map and both process Jacobians in
+/// one call, [`ProcessParamJacobian::predict_with_jacobians`].
+/// Allocation-free after construction; every call is atomic.
+///
+/// Two caveats of the dual form (`docs/filters.md`): the filters share no
+/// cross-covariance, so `P_θ` ignores the state's uncertainty and is
+/// overconfident (the recurrent `H_θ` more so), and the first innovation
+/// drives both, which with a wide prior can send the pair to a mirror
+/// solution that the joint EKF avoids.
 #[derive(Debug)]
-pub struct DualEkf<T: Scalar, M, PP = ConstantParameters> {
+pub struct DualExtendedKalmanFilter<T: Scalar, M, PP, B: DualBackend<T>> {
     model: M,
     param_process: PP,
-    n: usize,
-    p: usize,
     m: usize,
     inputs: usize,
     mode: ParamJacobianMode,
@@ -237,27 +270,29 @@ pub struct DualEkf<T: Scalar, M, PP = ConstantParameters> {
     frozen_params: Vec<bool>,
     any_frozen: bool,
     r_theta_shared: bool,
-    x: Vec<T>,
-    p_x: Mat<T>,
-    theta: Vec<T>,
-    p_theta: Mat<T>,
-    q_x: Mat<T>,
-    q_theta: Mat<T>,
-    r_x: Mat<T>,
-    r_theta: Mat<T>,
-    w: Mat<T>,
+    level: SimdLevel,
+    x: XVec<T, B>,
+    p_x: XMat<T, B>,
+    theta: TVec<T, B>,
+    p_theta: TMat<T, B>,
+    q_x: XMat<T, B>,
+    q_theta: TMat<T, B>,
+    r_x: MMat<T, B>,
+    r_theta: MMat<T, B>,
+    w: B::Sensitivity,
     step: u64,
     monitor: Option<NisMonitor>,
-    ws: Workspace<T>,
+    ws: DualWorkspace<T, B>,
 }
 
-impl<T, M> DualEkf<T, M, ConstantParameters>
+impl<T, M, B> DualExtendedKalmanFilter<T, M, ConstantParameters, B>
 where
     T: Scalar,
     M: ProcessJacobian<T>
         + ProcessParamJacobian<T>
         + MeasurementJacobian<T>
         + MeasurementParamJacobian<T>,
+    B: DualBackend<T>,
 {
     /// A dual EKF with constant parameters (paper Eq. 33).
     pub fn new(model: M, config: DualEkfConfig<T>) -> Result<Self> {
@@ -265,7 +300,7 @@ where
     }
 }
 
-impl<T, M, PP> DualEkf<T, M, PP>
+impl<T, M, PP, B> DualExtendedKalmanFilter<T, M, PP, B>
 where
     T: Scalar,
     M: ProcessJacobian<T>
@@ -273,8 +308,11 @@ where
         + MeasurementJacobian<T>
         + MeasurementParamJacobian<T>,
     PP: ParameterProcessJacobian<T>,
+    B: DualBackend<T>,
 {
-    /// A dual EKF with a parameter process (e.g. paper Eq. 35).
+    /// A dual EKF with a parameter process (e.g. paper Eq. 35), validating
+    /// every dimension and value of `config` against the model (and, on
+    /// the fixed backend, the model's sizes against the compiled ones).
     pub fn with_parameter_process(
         model: M,
         param_process: PP,
@@ -282,6 +320,7 @@ where
     ) -> Result<Self> {
         let dims = model.dims();
         let (n, p, m) = (dims.states, dims.params, model.measurement_dim());
+        B::check_sizes(n, p, m)?;
         check_dim("x0", n, config.x0.len())?;
         check_finite("x0", &config.x0)?;
         check_dim("theta0", p, config.theta0.len())?;
@@ -300,47 +339,70 @@ where
             check_dim("bounds", p, b.len())?;
         }
         let monitor = config.nis_window.map(NisMonitor::new).transpose()?;
-        let mut theta = config.theta0;
+        let mut x = XVec::<T, B>::filled(n, T::zero());
+        x.as_mut().copy_from_slice(&config.x0);
+        let mut theta = TVec::<T, B>::filled(p, T::zero());
+        theta.as_mut().copy_from_slice(&config.theta0);
         if let Some(b) = &config.bounds {
-            b.clamp(&mut theta);
+            b.clamp(theta.as_mut());
         }
-        let r_theta_shared = config.r_theta.is_none();
         let r_theta = config.r_theta.as_ref().unwrap_or(&config.r_x);
-        let own = |m: &Mat<T>| linalg::owned_copy(m.as_ref());
         Ok(Self {
             model,
             param_process,
-            n,
-            p,
             m,
             inputs: dims.inputs,
             mode: config.param_jacobian,
             covariance_update: config.covariance_update,
             noise_adaptation: config.noise_adaptation,
-            bounds: config.bounds,
             repair: config.covariance_repair,
             repair_ws: (config.covariance_repair != CovarianceRepair::Off)
                 .then(|| (RepairWorkspace::new(n), RepairWorkspace::new(p))),
             frozen_params: vec![false; p],
             any_frozen: false,
-            r_theta_shared,
-            r_theta: own(r_theta),
-            x: config.x0,
-            p_x: own(&config.p_x0),
+            r_theta_shared: config.r_theta.is_none(),
+            level: if <StateOf<T, B> as Backend<T>>::DISPATCHED {
+                SimdLevel::detect()
+            } else {
+                SimdLevel::Baseline
+            },
+            x,
+            p_x: MatrixStorage::copied(config.p_x0.as_ref()),
             theta,
-            p_theta: own(&config.p_theta0),
-            q_x: own(&config.q_x),
-            q_theta: own(&config.q_theta),
-            r_x: own(&config.r_x),
-            w: Mat::zeros(n, p),
+            p_theta: MatrixStorage::copied(config.p_theta0.as_ref()),
+            q_x: MatrixStorage::copied(config.q_x.as_ref()),
+            q_theta: MatrixStorage::copied(config.q_theta.as_ref()),
+            r_x: MatrixStorage::copied(config.r_x.as_ref()),
+            r_theta: MatrixStorage::copied(r_theta.as_ref()),
+            w: MatrixStorage::filled(n, p, T::zero()),
+            bounds: config.bounds,
             step: 0,
             monitor,
-            ws: Workspace::new(n, p, m),
+            ws: DualWorkspace::new(n, p, m),
         })
     }
 
+    /// Time update of both filters (paper Eqs. 19–22, 29): `θ⁻`, `P_θ⁻`,
+    /// `x⁻ = f(x, θ, u, Δt)`, `P_x⁻`, and the recurrent `W⁻`.
+    pub fn predict(&mut self, u: &[T], dt: T) -> Result<()> {
+        self.dispatch(Op::Predict, u, dt, &[], None).map(|_| ())
+    }
+
+    /// Measurement update of both filters with `y` (non-finite components
+    /// are missing), at the current estimates as priors.
+    pub fn update(&mut self, y: &[T]) -> Result<StepReport<T>> {
+        self.update_masked(y, None)
+    }
+
+    /// [`update`](Self::update) using only the components where `mask`
+    /// is true.
+    pub fn update_masked(&mut self, y: &[T], mask: Option<&[bool]>) -> Result<StepReport<T>> {
+        self.dispatch(Op::Update, &[], T::zero(), y, mask)
+    }
+
     /// One dual-EKF step with input `u`, time step `dt` and measurement `y`
-    /// (non-finite components are missing). Atomic: on error nothing changes.
+    /// (non-finite components are missing): [`predict`](Self::predict)
+    /// then [`update`](Self::update), atomic: on error nothing changes.
     pub fn step(&mut self, u: &[T], dt: T, y: &[T]) -> Result<StepReport<T>> {
         self.step_masked(u, dt, y, None)
     }
@@ -353,242 +415,361 @@ where
         y: &[T],
         mask: Option<&[bool]>,
     ) -> Result<StepReport<T>> {
+        self.dispatch(Op::Step, u, dt, y, mask)
+    }
+
+    fn dispatch(
+        &mut self,
+        op: Op,
+        u: &[T],
+        dt: T,
+        y: &[T],
+        mask: Option<&[bool]>,
+    ) -> Result<StepReport<T>> {
+        let level = self.level;
+        let task = DualTask {
+            filter: self,
+            op,
+            u,
+            dt,
+            y,
+            mask,
+        };
+        run_at(<StateOf<T, B> as Backend<T>>::DISPATCHED, level, task)
+    }
+
+    #[inline(always)]
+    fn run<K: Arithmetic>(
+        &mut self,
+        op: Op,
+        u: &[T],
+        dt: T,
+        y: &[T],
+        mask: Option<&[bool]>,
+    ) -> Result<StepReport<T>> {
+        if op != Op::Update {
+            self.check_inputs(u, dt)?;
+        }
+        if op != Op::Predict {
+            self.check_measurement(y, mask)?;
+        }
+        let recurrent = self.mode == ParamJacobianMode::Recurrent;
+        match op {
+            Op::Predict => {
+                self.predict_parameters::<K>(u, dt)?;
+                self.predict_states::<K>(u, dt)?;
+                let ws = &mut self.ws;
+                self.x.take(&mut ws.x_prior);
+                self.p_x.take(&mut ws.p_x_prior);
+                self.theta.take(&mut ws.theta_prior);
+                self.p_theta.take(&mut ws.p_theta_prior);
+                if recurrent {
+                    self.w.assign(&ws.w_prior);
+                }
+                Ok(no_report())
+            }
+            Op::Update => {
+                // The current estimates are the priors; W⁻ is the recurrent
+                // W, or the static ∂f/∂θ of the last prediction.
+                let ws = &mut self.ws;
+                ws.x_prior.assign(&self.x);
+                ws.p_x_prior.assign(&self.p_x);
+                ws.theta_prior.assign(&self.theta);
+                ws.p_theta_prior.assign(&self.p_theta);
+                if recurrent {
+                    ws.w_prior.assign(&self.w);
+                }
+                self.correct_and_commit::<K>(y, mask)
+            }
+            Op::Step => {
+                self.predict_parameters::<K>(u, dt)?;
+                self.predict_states::<K>(u, dt)?;
+                self.correct_and_commit::<K>(y, mask)
+            }
+        }
+    }
+
+    fn check_inputs(&self, u: &[T], dt: T) -> Result<()> {
         check_dim("input u", self.inputs, u.len())?;
         check_finite("input u", u)?;
-        check_dim("measurement y", self.m, y.len())?;
-        if let Some(mk) = mask {
-            check_dim("measurement mask", self.m, mk.len())?;
-        }
         if !dt.is_finite() {
             return Err(KalmanError::NonFinite {
                 what: "dt",
                 index: 0,
             });
         }
-        let step = self.step + 1;
-        let (n, p) = (self.n, self.p);
+        Ok(())
+    }
+
+    fn check_measurement(&self, y: &[T], mask: Option<&[bool]>) -> Result<()> {
+        check_dim("measurement y", self.m, y.len())?;
+        if let Some(mk) = mask {
+            check_dim("measurement mask", self.m, mk.len())?;
+        }
+        Ok(())
+    }
+
+    /// Parameter prediction (paper Eqs. 19–20): `θ⁻ = f_θ(x, θ)`,
+    /// `P_θ⁻ = F_θ P_θ F_θᵀ + Q_θ`; for constant parameters (Eq. 33)
+    /// without the calls, `θ⁻ = θ`, `P_θ⁻ = P_θ + Q_θ`.
+    #[inline(always)]
+    fn predict_parameters<K: Arithmetic>(&mut self, u: &[T], dt: T) -> Result<()> {
         let ws = &mut self.ws;
-
-        // Parameter prediction (Eqs. 19–20): θ⁻ = f_θ(x, θ), P_θ⁻ = Fθ P_θ Fθᵀ + Q_θ.
-        self.param_process
-            .predict_theta(&self.x, &self.theta, u, dt, &mut ws.theta_prior)?;
-        check_finite("parameter process output", &ws.theta_prior)?;
-        ws.f_tt.fill(T::zero());
-        ws.f_tx.fill(T::zero());
-        self.param_process.jacobians(
-            &self.x,
-            &self.theta,
-            u,
-            dt,
-            ws.f_tt.as_mut(),
-            ws.f_tx.as_mut(),
-        )?;
-        if !linalg::all_finite(ws.f_tt.as_ref()) {
-            return Err(KalmanError::NonFinite {
-                what: "parameter process Jacobian",
-                index: first_bad_row(ws.f_tt.as_ref()),
-            });
-        }
-        update::predict_covariance(
-            ws.f_tt.as_ref(),
-            self.p_theta.as_ref(),
-            self.q_theta.as_ref(),
-            ws.ftp.as_mut(),
-            ws.p_theta_prior.as_mut(),
-        );
-        if let Some(b) = &self.bounds {
-            b.clamp(&mut ws.theta_prior);
-        }
-
-        // State prediction (Eqs. 21–22, 29), at the previous parameters.
-        predict_state(
-            &self.model,
-            &self.x,
-            self.p_x.as_ref(),
-            &self.theta,
-            u,
-            dt,
-            self.q_x.as_ref(),
-            &mut ws.f,
-            &mut ws.fp,
-            &mut ws.x_prior,
-            &mut ws.p_x_prior,
-        )?;
-        ws.f_theta.fill(T::zero());
-        self.model
-            .df_dtheta(&self.x, &self.theta, u, dt, ws.f_theta.as_mut())?;
-        if !linalg::all_finite(ws.f_theta.as_ref()) {
-            return Err(KalmanError::NonFinite {
-                what: "process Jacobian df/dtheta",
-                index: first_bad_row(ws.f_theta.as_ref()),
-            });
-        }
-        // The derivative of x⁻ with respect to θ: ∂f/∂θ alone (static), or
-        // W⁻ = F W + ∂f/∂θ (recurrent).
-        ws.w_prior.copy_from(&ws.f_theta);
-        if self.mode == ParamJacobianMode::Recurrent {
-            linalg::mul(
-                ws.w_prior.as_mut(),
-                Accum::Add,
-                ws.f.as_ref(),
-                self.w.as_ref(),
-                T::one(),
+        if self.param_process.is_constant() {
+            ws.theta_prior.assign(&self.theta);
+            ParamOf::<T, B>::predict_covariance_identity::<K>(
+                &self.p_theta,
+                &self.q_theta,
+                &mut ws.p_theta_prior,
+            );
+        } else {
+            let (x, theta) = (self.x.as_ref(), self.theta.as_ref());
+            self.param_process
+                .predict_theta(x, theta, u, dt, ws.theta_prior.as_mut())?;
+            check_finite("parameter process output", ws.theta_prior.as_ref())?;
+            ws.f_tt.fill_zero();
+            ws.f_tx.fill_zero();
+            self.param_process.jacobians(
+                x,
+                theta,
+                u,
+                dt,
+                ws.f_tt.view_mut(),
+                ws.f_tx.view_mut(),
+            )?;
+            if let Some(index) = ws.f_tt.first_bad_row() {
+                return Err(KalmanError::NonFinite {
+                    what: "parameter process Jacobian",
+                    index,
+                });
+            }
+            ParamOf::<T, B>::predict_covariance::<K>(
+                &ws.f_tt,
+                &self.p_theta,
+                &self.q_theta,
+                &mut ws.ftp,
+                &mut ws.p_theta_prior,
             );
         }
+        if let Some(b) = &self.bounds {
+            b.clamp(ws.theta_prior.as_mut());
+        }
+        Ok(())
+    }
 
-        let repaired_prior = match &mut self.repair_ws {
-            Some((rx, rt)) => {
-                let a = rx.apply(self.repair, ws.p_x_prior.as_mut())?;
-                let b = rt.apply(self.repair, ws.p_theta_prior.as_mut())?;
-                a || b
+    /// State prediction (paper Eqs. 21–22, 29) at the previous parameters:
+    /// the map and both Jacobians in one model call (it may share work),
+    /// into zeroed Jacobians unless the model writes every entry; then
+    /// `∂x⁻/∂θ`, `∂f/∂θ` (static) or `W⁻ = F W + ∂f/∂θ` (recurrent).
+    #[inline(always)]
+    fn predict_states<K: Arithmetic>(&mut self, u: &[T], dt: T) -> Result<()> {
+        let ws = &mut self.ws;
+        if !self.model.writes_every_jacobian_entry() {
+            ws.f.fill_zero();
+            ws.f_theta.fill_zero();
+        }
+        self.model.predict_with_jacobians(
+            self.x.as_ref(),
+            self.theta.as_ref(),
+            u,
+            dt,
+            ws.x_prior.as_mut(),
+            ws.f.view_mut(),
+            ws.f_theta.view_mut(),
+        )?;
+        check_finite("process model output f(x)", ws.x_prior.as_ref())?;
+        for (what, bad) in [
+            ("process Jacobian df/dx", ws.f.first_bad_row()),
+            ("process Jacobian df/dtheta", ws.f_theta.first_bad_row()),
+        ] {
+            if let Some(index) = bad {
+                return Err(KalmanError::NonFinite { what, index });
             }
-            None => false,
-        };
+        }
+        StateOf::<T, B>::predict_covariance::<K>(
+            &ws.f,
+            &self.p_x,
+            &self.q_x,
+            &mut ws.fp,
+            &mut ws.p_x_prior,
+        );
+        if self.mode == ParamJacobianMode::Recurrent {
+            B::sensitivity_prior::<K>(&mut ws.w_prior, &ws.f_theta, &ws.f, &self.w);
+        } else {
+            ws.w_prior.assign(&ws.f_theta);
+        }
+        Ok(())
+    }
 
+    /// Both corrections of the workspace's priors by `y` (paper Eqs.
+    /// 23–28, 31), the recurrent `W`, the noise adaptation (34) and the
+    /// commit.
+    #[inline(always)]
+    fn correct_and_commit<K: Arithmetic>(
+        &mut self,
+        y: &[T],
+        mask: Option<&[bool]>,
+    ) -> Result<StepReport<T>> {
+        let step = self.step + 1;
+        let repaired_prior = self.repair_covariances(false)?;
+        let ws = &mut self.ws;
         // Innovation at (x⁻, θ⁻) (Eq. 24's bracket), shared by both filters.
         innovation(
             &self.model,
-            &ws.x_prior,
-            &ws.theta_prior,
+            ws.x_prior.as_ref(),
+            ws.theta_prior.as_ref(),
             y,
             mask,
-            &mut ws.yhat,
+            ws.yhat.as_mut(),
             &mut ws.h,
-            &mut ws.innovation,
+            ws.innovation.as_mut(),
         )?;
-        ws.upd_x.select(&ws.innovation, mask);
-        ws.upd_theta.select(&ws.innovation, mask);
-
-        // State correction (Eqs. 23–25).
-        let stats = ws.upd_x.update(
-            "innovation covariance",
-            step,
-            &ws.x_prior,
-            ws.p_x_prior.as_ref(),
-            ws.h.as_ref(),
-            self.r_x.as_ref(),
-            self.covariance_update,
-            None,
-            &mut ws.x_post,
-            ws.p_x_post.as_mut(),
-        )?;
-
-        // Parameter correction (Eqs. 26–28, 31): H_θ = H_x W⁻ + ∂h/∂θ.
-        ws.h_theta.fill(T::zero());
-        self.model
-            .dh_dtheta(&ws.x_prior, &ws.theta_prior, ws.h_theta.as_mut())?;
-        linalg::mul(
-            ws.h_theta.as_mut(),
-            Accum::Add,
-            ws.h.as_ref(),
-            ws.w_prior.as_ref(),
-            T::one(),
-        );
-        if !linalg::all_finite(ws.h_theta.as_ref()) {
-            return Err(KalmanError::NonFinite {
-                what: "parameter measurement Jacobian",
-                index: first_bad_row(ws.h_theta.as_ref()),
-            });
-        }
-        ws.upd_theta.update(
-            "parameter innovation covariance",
-            step,
-            &ws.theta_prior,
-            ws.p_theta_prior.as_ref(),
-            ws.h_theta.as_ref(),
-            self.r_theta.as_ref(),
+        StateOf::<T, B>::select(&mut ws.upd_x, &ws.innovation);
+        ParamOf::<T, B>::select(&mut ws.upd_theta, &ws.innovation);
+        // When nothing after the corrections can fail (no covariance
+        // repair, no adaptive R) and the backend checks before it writes,
+        // P_x⁺ goes straight into the filter: the step stays atomic and
+        // saves copying 2 KiB (at n = 16) that the next step waits for.
+        let adapt_r = self.noise_adaptation.r_alpha();
+        let direct = B::CHECKS_BEFORE_WRITES && self.repair_ws.is_none() && adapt_r.is_none();
+        let stats = B::corrections::<K, M>(
+            ws,
+            &self.model,
+            &self.r_x,
+            &self.r_theta,
             self.covariance_update,
             self.any_frozen.then_some(&self.frozen_params[..]),
-            &mut ws.theta_post,
-            ws.p_theta_post.as_mut(),
+            step,
+            direct.then_some(&mut self.p_x),
         )?;
         if let Some(b) = &self.bounds {
-            b.clamp(&mut ws.theta_post);
+            b.clamp(ws.theta_post.as_mut());
         }
-
-        // Recurrent derivative: W = (I − K_x H_x) W⁻ = W⁻ − K_x (H_a W⁻).
         if self.mode == ParamJacobianMode::Recurrent {
-            ws.w_post.copy_from(&ws.w_prior);
-            let ma = stats.dof;
-            if ma > 0 {
-                let mut hw = ws.hw.as_mut().submatrix_mut(0, 0, ma, p);
-                linalg::mul(
-                    hw.as_mut(),
-                    Accum::Replace,
-                    ws.upd_x.h_active(),
-                    ws.w_prior.as_ref(),
-                    T::one(),
-                );
-                linalg::mul(
-                    ws.w_post.as_mut(),
-                    Accum::Add,
-                    ws.upd_x.gain(),
-                    hw.as_ref(),
-                    -T::one(),
-                );
-            }
+            B::sensitivity_post::<K>(ws, stats.dof);
         }
-
-        let repaired = repaired_prior
-            | match &mut self.repair_ws {
-                Some((rx, rt)) => {
-                    let a = rx.apply(self.repair, ws.p_x_post.as_mut())?;
-                    let b = rt.apply(self.repair, ws.p_theta_post.as_mut())?;
-                    a || b
-                }
-                None => false,
-            };
-        let adapt_r = self.noise_adaptation.r_alpha();
+        let repaired = repaired_prior | self.repair_covariances(true)?;
         if adapt_r.is_some() && stats.dof > 0 {
+            let ws = &mut self.ws;
+            let residual = ws.residual.as_mut();
             self.model
-                .measure(&ws.x_post, &ws.theta_post, &mut ws.residual)?;
-            check_finite("measurement model output h(x⁺)", &ws.residual)?;
-            for (e, yi) in ws.residual.iter_mut().zip(y) {
+                .measure(ws.x_post.as_ref(), ws.theta_post.as_ref(), residual)?;
+            check_finite("measurement model output h(x⁺)", residual)?;
+            for (e, yi) in residual.iter_mut().zip(y) {
                 *e = *yi - *e;
             }
         }
+        Ok(self.commit(step, stats, direct, repaired))
+    }
 
-        // Commit.
+    /// Applies the covariance repair to both priors or both posteriors;
+    /// whether it changed either.
+    fn repair_covariances(&mut self, posterior: bool) -> Result<bool> {
+        let Some((rx, rt)) = &mut self.repair_ws else {
+            return Ok(false);
+        };
+        let ws = &mut self.ws;
+        let (px, pt) = if posterior {
+            (&mut ws.p_x_post, &mut ws.p_theta_post)
+        } else {
+            (&mut ws.p_x_prior, &mut ws.p_theta_prior)
+        };
+        let a = rx.apply(self.repair, px.view_mut())?;
+        let b = rt.apply(self.repair, pt.view_mut())?;
+        Ok(a || b)
+    }
+
+    /// The noise adaptation of the state filter (paper Eq. 34; none without
+    /// measurements, so that Q does not decay during a gap) and the commit:
+    /// nothing here can fail.
+    #[inline(always)]
+    fn commit(
+        &mut self,
+        step: u64,
+        stats: UpdateStats<T>,
+        direct: bool,
+        repaired: bool,
+    ) -> StepReport<T> {
+        let ws = &mut self.ws;
         if let (Some(alpha), true) = (self.noise_adaptation.q_alpha(), stats.dof > 0) {
-            for (dx, x1) in ws.x_prior.iter_mut().zip(&ws.x_post) {
-                *dx = *x1 - *dx;
+            for (dx, x1) in ws.x_prior.as_mut().iter_mut().zip(ws.x_post.as_ref()) {
+                *dx = *x1 - *dx; // x_prior now holds K d
             }
-            adaptive::adapt_q(self.q_x.as_mut(), alpha, &ws.x_prior[..n]);
+            StateOf::<T, B>::adapt_q(&mut self.q_x, alpha, &ws.x_prior);
         }
-        if let (Some(alpha), true) = (adapt_r, stats.dof > 0) {
-            adaptive::adapt_r(
-                self.r_x.as_mut(),
+        if let (Some(alpha), true) = (self.noise_adaptation.r_alpha(), stats.dof > 0) {
+            StateOf::<T, B>::adapt_r(
+                &mut ws.upd_x,
+                &mut self.r_x,
                 alpha,
-                &ws.upd_x.active[..stats.dof],
                 &ws.residual,
-                ws.upd_x.h_active(),
-                ws.p_x_post.as_ref(),
-                ws.r_tmp.as_mut(),
-                ws.r_hph.as_mut(),
+                &ws.p_x_post,
             );
             if self.r_theta_shared {
-                self.r_theta.copy_from(&self.r_x);
+                self.r_theta.assign(&self.r_x);
             }
         }
-        std::mem::swap(&mut self.x, &mut ws.x_post);
-        std::mem::swap(&mut self.p_x, &mut ws.p_x_post);
-        std::mem::swap(&mut self.theta, &mut ws.theta_post);
-        std::mem::swap(&mut self.p_theta, &mut ws.p_theta_post);
-        if self.mode == ParamJacobianMode::Recurrent {
-            std::mem::swap(&mut self.w, &mut ws.w_post);
+        self.x.take(&mut ws.x_post);
+        if !direct {
+            self.p_x.take(&mut ws.p_x_post);
         }
-        scatter_innovation_covariance(&ws.upd_x, &mut ws.s_full);
+        self.theta.take(&mut ws.theta_post);
+        self.p_theta.take(&mut ws.p_theta_post);
+        if self.mode == ParamJacobianMode::Recurrent {
+            self.w.take(&mut ws.w_post);
+        }
+        StateOf::<T, B>::scatter_s(&ws.upd_x, &mut ws.s_full);
         self.step = step;
-        Ok(report_with_repair(
-            step,
-            stats,
-            self.monitor.as_mut(),
-            repaired,
-        ))
+        report_with_repair(step, stats, self.monitor.as_mut(), repaired)
     }
 }
 
-impl<T: Scalar, M, PP> DualEkf<T, M, PP> {
+/// One call of the filter, compiled per SIMD level.
+struct DualTask<'a, T: Scalar, M, PP, B: DualBackend<T>> {
+    filter: &'a mut DualExtendedKalmanFilter<T, M, PP, B>,
+    op: Op,
+    u: &'a [T],
+    dt: T,
+    y: &'a [T],
+    mask: Option<&'a [bool]>,
+}
+
+impl<T, M, PP, B> SimdTask for DualTask<'_, T, M, PP, B>
+where
+    T: Scalar,
+    M: ProcessJacobian<T>
+        + ProcessParamJacobian<T>
+        + MeasurementJacobian<T>
+        + MeasurementParamJacobian<T>,
+    PP: ParameterProcessJacobian<T>,
+    B: DualBackend<T>,
+{
+    type Output = Result<StepReport<T>>;
+    #[inline(always)]
+    fn run<K: Arithmetic>(self) -> Self::Output {
+        self.filter
+            .run::<K>(self.op, self.u, self.dt, self.y, self.mask)
+    }
+}
+
+impl<T: Scalar, M, PP, const N: usize, const P: usize, const MM: usize>
+    DualExtendedKalmanFilter<T, M, PP, FixedDual<N, P, MM>>
+{
+    /// Runs the step at `level` instead of the detected one. Errors if the
+    /// CPU does not support it.
+    pub fn with_simd_level(mut self, level: SimdLevel) -> Result<Self> {
+        check_level(level)?;
+        self.level = level;
+        Ok(self)
+    }
+
+    /// The instruction-set level the step runs with.
+    pub fn simd_level(&self) -> SimdLevel {
+        self.level
+    }
+}
+
+impl<T: Scalar, M, PP, B: DualBackend<T>> DualExtendedKalmanFilter<T, M, PP, B> {
     /// Freezes parameters: a frozen parameter keeps its predicted value
     /// (the parameter filter's gain row is zero) while its covariance grows
     /// by its process noise, the Schmidt–Kalman "consider" update. Use it
@@ -604,37 +785,37 @@ impl<T: Scalar, M, PP> DualEkf<T, M, PP> {
 
     /// The state estimate.
     pub fn state(&self) -> &[T] {
-        &self.x
+        self.x.as_ref()
     }
 
     /// The state covariance.
     pub fn state_covariance(&self) -> MatRef<'_, T> {
-        self.p_x.as_ref()
+        self.p_x.view()
     }
 
     /// The parameter estimate.
     pub fn params(&self) -> &[T] {
-        &self.theta
+        self.theta.as_ref()
     }
 
     /// The parameter covariance.
     pub fn param_covariance(&self) -> MatRef<'_, T> {
-        self.p_theta.as_ref()
+        self.p_theta.view()
     }
 
     /// The state process noise in use.
     pub fn process_noise(&self) -> MatRef<'_, T> {
-        self.q_x.as_ref()
+        self.q_x.view()
     }
 
     /// The state filter's measurement noise in use.
     pub fn measurement_noise(&self) -> MatRef<'_, T> {
-        self.r_x.as_ref()
+        self.r_x.view()
     }
 
     /// The recurrent derivative `∂x/∂θ` (zero for the static variant).
     pub fn state_param_sensitivity(&self) -> MatRef<'_, T> {
-        self.w.as_ref()
+        self.w.view()
     }
 
     /// Number of completed steps.
@@ -646,13 +827,13 @@ impl<T: Scalar, M, PP> DualEkf<T, M, PP> {
     /// that failed, the innovation of that attempt (see
     /// [`Ekf::last_innovation`](crate::Ekf::last_innovation)).
     pub fn last_innovation(&self) -> &[T] {
-        &self.ws.innovation
+        self.ws.innovation.as_ref()
     }
 
     /// The state filter's innovation covariance of the last step (NaN in
     /// missing rows and columns); written only when a step succeeds.
     pub fn last_innovation_covariance(&self) -> MatRef<'_, T> {
-        self.ws.s_full.as_ref()
+        self.ws.s_full.view()
     }
 
     /// The model.
@@ -665,71 +846,58 @@ impl<T: Scalar, M, PP> DualEkf<T, M, PP> {
         &self.param_process
     }
 
-    /// The complete filter state, serialisable.
+    /// The complete filter state, serialisable; [`restore`](Self::restore)
+    /// resumes bit for bit, on either backend.
     pub fn checkpoint(&self) -> DualEkfCheckpoint<T> {
         DualEkfCheckpoint {
             step: self.step,
-            x: self.x.clone(),
-            p_x: MatrixData::from_mat(self.p_x.as_ref()),
-            theta: self.theta.clone(),
-            p_theta: MatrixData::from_mat(self.p_theta.as_ref()),
-            q_x: MatrixData::from_mat(self.q_x.as_ref()),
-            q_theta: MatrixData::from_mat(self.q_theta.as_ref()),
-            r_x: MatrixData::from_mat(self.r_x.as_ref()),
-            r_theta: MatrixData::from_mat(self.r_theta.as_ref()),
-            dx_dtheta: MatrixData::from_mat(self.w.as_ref()),
+            x: self.x.as_ref().to_vec(),
+            p_x: MatrixData::from_mat(self.p_x.view()),
+            theta: self.theta.as_ref().to_vec(),
+            p_theta: MatrixData::from_mat(self.p_theta.view()),
+            q_x: MatrixData::from_mat(self.q_x.view()),
+            q_theta: MatrixData::from_mat(self.q_theta.view()),
+            r_x: MatrixData::from_mat(self.r_x.view()),
+            r_theta: MatrixData::from_mat(self.r_theta.view()),
+            dx_dtheta: MatrixData::from_mat(self.w.view()),
             nis_window: self.monitor.clone(),
         }
     }
 
     /// Restores a checkpoint from a filter of the same dimensions and
-    /// configuration. On error nothing changes.
+    /// configuration, on either backend. On error nothing changes.
     pub fn restore(&mut self, c: &DualEkfCheckpoint<T>) -> Result<()> {
         let mut x = self.x.clone();
-        checkpoint::write_vec("checkpoint.x", &mut x, &c.x)?;
+        checkpoint::write_vec("checkpoint.x", x.as_mut(), &c.x)?;
         let mut theta = self.theta.clone();
-        checkpoint::write_vec("checkpoint.theta", &mut theta, &c.theta)?;
-        let mut mats = [
-            &self.p_x,
-            &self.p_theta,
-            &self.q_x,
-            &self.q_theta,
-            &self.r_x,
-            &self.r_theta,
-            &self.w,
-        ]
-        .map(|m| linalg::owned_copy(m.as_ref()));
-        let sources = [
-            ("checkpoint.p_x", &c.p_x),
-            ("checkpoint.p_theta", &c.p_theta),
-            ("checkpoint.q_x", &c.q_x),
-            ("checkpoint.q_theta", &c.q_theta),
-            ("checkpoint.r_x", &c.r_x),
-            ("checkpoint.r_theta", &c.r_theta),
-            ("checkpoint.dx_dtheta", &c.dx_dtheta),
-        ];
-        for (dst, (what, src)) in mats.iter_mut().zip(sources) {
-            src.write_into(what, dst)?;
-        }
+        checkpoint::write_vec("checkpoint.theta", theta.as_mut(), &c.theta)?;
+        let (mut p_x, mut q_x) = (self.p_x.clone(), self.q_x.clone());
+        let (mut p_theta, mut q_theta) = (self.p_theta.clone(), self.q_theta.clone());
+        let (mut r_x, mut r_theta) = (self.r_x.clone(), self.r_theta.clone());
+        let mut w = self.w.clone();
+        c.p_x.write_view("checkpoint.p_x", p_x.view_mut())?;
+        c.p_theta
+            .write_view("checkpoint.p_theta", p_theta.view_mut())?;
+        c.q_x.write_view("checkpoint.q_x", q_x.view_mut())?;
+        c.q_theta
+            .write_view("checkpoint.q_theta", q_theta.view_mut())?;
+        c.r_x.write_view("checkpoint.r_x", r_x.view_mut())?;
+        c.r_theta
+            .write_view("checkpoint.r_theta", r_theta.view_mut())?;
+        c.dx_dtheta
+            .write_view("checkpoint.dx_dtheta", w.view_mut())?;
         let mut monitor = self.monitor.clone();
         checkpoint::restore_monitor(&mut monitor, &c.nis_window)?;
-        let [p_x, p_theta, q_x, q_theta, r_x, r_theta, w] = mats;
-        self.x = x;
-        self.theta = theta;
-        self.p_x = p_x;
-        self.p_theta = p_theta;
-        self.q_x = q_x;
-        self.q_theta = q_theta;
-        self.r_x = r_x;
-        self.r_theta = r_theta;
-        self.w = w;
+        (self.x, self.theta, self.w) = (x, theta, w);
+        (self.p_x, self.q_x, self.r_x) = (p_x, q_x, r_x);
+        (self.p_theta, self.q_theta, self.r_theta) = (p_theta, q_theta, r_theta);
         self.monitor = monitor;
         self.step = c.step;
         Ok(())
     }
 }
 
-impl<T, M, PP> ParameterEstimator<T> for DualEkf<T, M, PP>
+impl<T, M, PP, B> ParameterEstimator<T> for DualExtendedKalmanFilter<T, M, PP, B>
 where
     T: Scalar,
     M: ProcessJacobian<T>
@@ -737,29 +905,30 @@ where
         + MeasurementJacobian<T>
         + MeasurementParamJacobian<T>,
     PP: ParameterProcessJacobian<T>,
+    B: DualBackend<T>,
 {
     fn step(&mut self, u: &[T], dt: T, y: &[T]) -> Result<StepReport<T>> {
-        DualEkf::step(self, u, dt, y)
+        DualExtendedKalmanFilter::step(self, u, dt, y)
     }
     fn state(&self) -> &[T] {
-        &self.x
+        self.x.as_ref()
     }
     fn state_covariance(&self) -> MatRef<'_, T> {
-        self.p_x.as_ref()
+        self.p_x.view()
     }
     fn params(&self) -> &[T] {
-        &self.theta
+        self.theta.as_ref()
     }
     fn param_covariance(&self) -> MatRef<'_, T> {
-        self.p_theta.as_ref()
+        self.p_theta.view()
     }
     fn set_frozen_params(&mut self, frozen: &[bool]) -> Result<()> {
-        DualEkf::set_frozen_params(self, frozen)
+        DualExtendedKalmanFilter::set_frozen_params(self, frozen)
     }
     fn last_innovation(&self) -> &[T] {
-        DualEkf::last_innovation(self)
+        self.ws.innovation.as_ref()
     }
     fn last_innovation_covariance(&self) -> MatRef<'_, T> {
-        DualEkf::last_innovation_covariance(self)
+        self.ws.s_full.view()
     }
 }

@@ -4,7 +4,7 @@
 use faer::{Mat, MatRef};
 
 use crate::adaptive::NoiseAdaptation;
-use crate::backend::simd::{Arithmetic, Fused256, Fused512, Plain, SimdLevel, check_level};
+use crate::backend::simd::{Arithmetic, SimdLevel, SimdTask, check_level, run_at};
 use crate::backend::{Backend, Dynamic, Fixed, MatrixStorage, VectorStorage};
 use crate::bounds::Bounds;
 use crate::checkpoint::{self, EkfCheckpoint, MatrixData};
@@ -13,7 +13,7 @@ use crate::diagnostics::{NisMonitor, NisWindowConfig, StepReport};
 use crate::error::{check_dim, check_finite};
 use crate::linalg;
 use crate::model::{MeasurementJacobian, ProcessJacobian};
-use crate::update::{self, UpdateStats, UpdateWorkspace};
+use crate::update::UpdateStats;
 use crate::{KalmanError, Result, Scalar};
 
 /// Configuration of an [`Ekf`]: initial estimate, noise, and options.
@@ -384,19 +384,16 @@ where
         y: &[T],
         mask: Option<&[bool]>,
     ) -> Result<StepReport<T>> {
-        if B::DISPATCHED {
-            match self.level {
-                #[cfg(target_arch = "x86_64")]
-                // SAFETY: `level` is only ever a level this CPU supports
-                // (detected, or checked by `with_simd_level`).
-                SimdLevel::Avx512 => return unsafe { run_avx512(self, op, u, dt, y, mask) },
-                #[cfg(target_arch = "x86_64")]
-                // SAFETY: as above.
-                SimdLevel::Avx2Fma => return unsafe { run_avx2(self, op, u, dt, y, mask) },
-                _ => {}
-            }
-        }
-        self.run::<Plain>(op, u, dt, y, mask)
+        let level = self.level;
+        let task = EkfTask {
+            filter: self,
+            op,
+            u,
+            dt,
+            y,
+            mask,
+        };
+        run_at(B::DISPATCHED, level, task)
     }
 
     #[inline(always)]
@@ -542,40 +539,28 @@ where
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
-fn run_avx512<T, M, B>(
-    f: &mut ExtendedKalmanFilter<T, M, B>,
+/// One call of the filter, compiled per SIMD level.
+struct EkfTask<'a, T: Scalar, M, B: Backend<T>> {
+    filter: &'a mut ExtendedKalmanFilter<T, M, B>,
     op: Op,
-    u: &[T],
+    u: &'a [T],
     dt: T,
-    y: &[T],
-    mask: Option<&[bool]>,
-) -> Result<StepReport<T>>
-where
-    T: Scalar,
-    M: ProcessJacobian<T> + MeasurementJacobian<T>,
-    B: Backend<T>,
-{
-    f.run::<Fused512>(op, u, dt, y, mask)
+    y: &'a [T],
+    mask: Option<&'a [bool]>,
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn run_avx2<T, M, B>(
-    f: &mut ExtendedKalmanFilter<T, M, B>,
-    op: Op,
-    u: &[T],
-    dt: T,
-    y: &[T],
-    mask: Option<&[bool]>,
-) -> Result<StepReport<T>>
+impl<T, M, B> SimdTask for EkfTask<'_, T, M, B>
 where
     T: Scalar,
     M: ProcessJacobian<T> + MeasurementJacobian<T>,
     B: Backend<T>,
 {
-    f.run::<Fused256>(op, u, dt, y, mask)
+    type Output = Result<StepReport<T>>;
+    #[inline(always)]
+    fn run<K: Arithmetic>(self) -> Self::Output {
+        self.filter
+            .run::<K>(self.op, self.u, self.dt, self.y, self.mask)
+    }
 }
 
 impl<T: Scalar, M, const N: usize, const MM: usize> ExtendedKalmanFilter<T, M, Fixed<N, MM>> {
@@ -726,36 +711,6 @@ impl<T: Scalar, M, B: Backend<T>> ExtendedKalmanFilter<T, M, B> {
     }
 }
 
-/// `x⁻ = f(x, θ, u, Δt)` and `P⁻ = F P Fᵀ + Q` into `x_out`, `p_out`; the
-/// Jacobian is left in `f`.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn predict_state<T: Scalar, M: ProcessJacobian<T> + ?Sized>(
-    model: &M,
-    x: &[T],
-    p: MatRef<'_, T>,
-    theta: &[T],
-    u: &[T],
-    dt: T,
-    q: MatRef<'_, T>,
-    f: &mut Mat<T>,
-    fp: &mut Mat<T>,
-    x_out: &mut [T],
-    p_out: &mut Mat<T>,
-) -> Result<()> {
-    model.predict(x, theta, u, dt, x_out)?;
-    check_finite("process model output f(x)", x_out)?;
-    f.fill(T::zero());
-    model.df_dx(x, theta, u, dt, f.as_mut())?;
-    if !linalg::all_finite(f.as_ref()) {
-        return Err(KalmanError::NonFinite {
-            what: "process Jacobian df/dx",
-            index: first_bad_row(f.as_ref()),
-        });
-    }
-    update::predict_covariance(f.as_ref(), p, q, fp.as_mut(), p_out.as_mut());
-    Ok(())
-}
-
 /// `ŷ = h(x⁻)`, `H = ∂h/∂x`, and the full-length innovation `y − ŷ`, NaN
 /// where `y` is non-finite or masked out.
 #[allow(clippy::too_many_arguments)]
@@ -788,7 +743,7 @@ pub(crate) fn innovation<T: Scalar, M: MeasurementJacobian<T> + ?Sized>(
 }
 
 /// The report of a call that made no measurement update (a prediction).
-fn no_report<T: Scalar>() -> StepReport<T> {
+pub(crate) fn no_report<T: Scalar>() -> StepReport<T> {
     StepReport {
         step: 0,
         dof: 0,
@@ -797,26 +752,6 @@ fn no_report<T: Scalar>() -> StepReport<T> {
         nis_window: None,
         covariance_repaired: false,
         gated: false,
-    }
-}
-
-pub(crate) fn first_bad_row<T: Scalar>(a: MatRef<'_, T>) -> usize {
-    (0..a.nrows())
-        .find(|&i| (0..a.ncols()).any(|j| !a[(i, j)].is_finite()))
-        .unwrap_or(0)
-}
-
-/// Copies the used block of S into the full m × m matrix, NaN elsewhere.
-pub(crate) fn scatter_innovation_covariance<T: Scalar>(
-    upd: &UpdateWorkspace<T>,
-    s_full: &mut Mat<T>,
-) {
-    s_full.fill(T::nan());
-    let act = &upd.active[..upd.used];
-    for (a, &i) in act.iter().enumerate() {
-        for (b, &k) in act.iter().enumerate() {
-            s_full[(i, k)] = upd.s[(a, b)];
-        }
     }
 }
 

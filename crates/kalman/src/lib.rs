@@ -15,14 +15,15 @@
 //! - [`NumericJacobians`] for models without analytic Jacobians and a
 //!   [Jacobian checker](check_model_jacobians) for models with them ([`check_state_model_jacobians`] for models without parameters).
 //!
-//! The EKF and the joint EKF run on either linear-algebra [`backend`]:
-//! [`Dynamic`](backend::Dynamic) (faer matrices sized at run time; [`Ekf`],
-//! [`JointEkf`]) or [`Fixed`](backend::Fixed) (stack arrays sized at
-//! compile time, SIMD kernels chosen at run time; [`SmallEkf`],
-//! [`SmallJointEkf`]), with one code path: [`ExtendedKalmanFilter`] and
-//! [`JointExtendedKalmanFilter`] take the backend as a type parameter. (The
-//! dual EKF and the static-parameter joint EKF are still written once per
-//! storage: [`DualEkf`] and [`small::SmallDualEkf`], [`small::SmallStaticJointEkf`].)
+//! The EKF, the dual EKF and the joint EKF run on either linear-algebra
+//! [`backend`]: [`Dynamic`](backend::Dynamic) (faer matrices sized at run
+//! time; [`Ekf`], [`DualEkf`], [`JointEkf`]) or [`Fixed`](backend::Fixed) /
+//! [`FixedDual`](backend::FixedDual) (stack arrays sized at compile time,
+//! SIMD kernels chosen at run time; [`SmallEkf`], [`small::SmallDualEkf`],
+//! [`SmallJointEkf`]), with one code path: [`ExtendedKalmanFilter`],
+//! [`DualExtendedKalmanFilter`] and [`JointExtendedKalmanFilter`] take the
+//! backend as a type parameter. (The static-parameter joint EKF,
+//! [`small::SmallStaticJointEkf`], is fixed-size only.)
 //!
 //! Models implement small capability traits ([`Process`],
 //! [`ProcessJacobian`], [`Measurement`], ...; see [`model`]) and are generic
@@ -67,7 +68,7 @@ pub use covariance::{CovarianceRepair, CovarianceUpdate};
 pub use diagnostics::{
     Consistency, NisMonitor, NisWindowConfig, StepReport, WindowStatus, chi_square_mean_bounds,
 };
-pub use dual_ekf::{DualEkf, DualEkfConfig, ParamJacobianMode};
+pub use dual_ekf::{DualEkf, DualEkfConfig, DualExtendedKalmanFilter, ParamJacobianMode};
 pub use ekf::{Ekf, EkfConfig, ExtendedKalmanFilter, SmallEkf};
 pub use error::{KalmanError, Result};
 pub use estimator::ParameterEstimator;

@@ -23,7 +23,7 @@
 //! One provided method exists only for speed:
 //! [`ProcessParamJacobian::predict_with_jacobians`] gives the prediction and
 //! both process Jacobians in one call (by default the three methods in
-//! turn); the fixed-size dual EKF calls it, and a model whose three share
+//! turn); the dual EKF calls it, and a model whose three share
 //! work (integration stages) overrides it. Boxed, borrowed and `Arc`
 //! models forward it, and the two hints
 //! ([`ProcessParamJacobian::writes_every_jacobian_entry`],
@@ -108,7 +108,7 @@ pub trait ProcessParamJacobian<T: Scalar>: ProcessJacobian<T> {
     /// (both zeroed on entry, unless the model says it
     /// [writes every entry](Self::writes_every_jacobian_entry)).
     ///
-    /// The fixed-size dual EKF ([`SmallDualEkf`](crate::small::SmallDualEkf))
+    /// The dual EKF ([`DualExtendedKalmanFilter`](crate::DualExtendedKalmanFilter))
     /// calls this instead of the three methods. The default calls
     /// [`predict`](Process::predict), [`df_dx`](ProcessJacobian::df_dx) and
     /// [`df_dtheta`](Self::df_dtheta) in that order; override it when the
@@ -164,7 +164,7 @@ pub trait ProcessParamJacobian<T: Scalar>: ProcessJacobian<T> {
 
     /// Whether [`predict_with_jacobians`](Self::predict_with_jacobians)
     /// writes every entry of `f_x` and `f_theta`, zeros included. The
-    /// fixed-size dual EKF then skips zeroing them before the call (at
+    /// dual EKF then skips zeroing them before the call (at
     /// n = 16 that is 2 KiB of stores per step), and on entry they hold
     /// what the previous call left. The default, `false`, is always right;
     /// a model that says `true` and leaves an entry out gets that stale
@@ -244,7 +244,7 @@ pub trait ParameterProcess<T: Scalar> {
 
     /// Whether this process keeps the parameters as they are at every
     /// step (`θ_k|k-1 = θ_{k-1}`, paper Eq. 33: `∂f_θ/∂θ = I`,
-    /// `∂f_θ/∂x = 0`). The fixed-size dual EKF then skips both calls and
+    /// `∂f_θ/∂x = 0`). The dual EKF then skips both calls and
     /// forms `P_θ⁻ = P_θ + Q_θ` directly, the same values as `I P_θ Iᵀ + Q_θ`
     /// (products with exact ones and zeros). The default, `false`, is
     /// always right; a process that says `true` must predict exactly so.

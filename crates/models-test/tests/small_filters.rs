@@ -628,6 +628,59 @@ fn joint_ekf_predict_then_update_is_its_step() {
     }
 }
 
+/// The dual EKF's `predict` then `update` is its `step`, bit for bit, on
+/// both backends and for both parameter Jacobians (the recurrent `W⁻` is
+/// carried from the prediction to the update).
+#[test]
+fn dual_ekf_predict_then_update_is_its_step() {
+    const N: usize = 3;
+    let model = Dense::new(N, 2, 73);
+    let run = data(&model, 80, 74);
+    for mode in [ParamJacobianMode::Static, ParamJacobianMode::Recurrent] {
+        let config = DualEkfConfig::new(
+            vec![0.0; N],
+            diag(&[1.0; N]),
+            diag(&[1e-4; N]),
+            diag(&[2.5e-3; 2]),
+            vec![0.5, 0.1],
+            diag(&[0.5, 0.5]),
+            diag(&[1e-6, 1e-6]),
+        )
+        .with_param_jacobian(mode);
+        let mut stepped = DualEkf::new(model.clone(), config.clone()).unwrap();
+        let mut phased = DualEkf::new(model.clone(), config.clone()).unwrap();
+        type Fast = SmallDualEkf<f64, Dense, ConstantParameters, N, 2, 2>;
+        let mut fast_stepped = Fast::new(model.clone(), config.clone()).unwrap();
+        let mut fast_phased = Fast::new(model.clone(), config).unwrap();
+        for (u, y) in &run {
+            let a = stepped.step(u, 1.0, y).unwrap();
+            phased.predict(u, 1.0).unwrap();
+            let b = phased.update(y).unwrap();
+            assert_eq!((a.nis, a.dof), (b.nis, b.dof), "{mode:?}");
+            assert_eq!(stepped.state(), phased.state());
+            assert_eq!(stepped.params(), phased.params());
+            assert_eq!(
+                flat(stepped.param_covariance()),
+                flat(phased.param_covariance())
+            );
+            assert_eq!(
+                flat(stepped.state_param_sensitivity()),
+                flat(phased.state_param_sensitivity())
+            );
+            let a = fast_stepped.step(u, 1.0, y).unwrap();
+            fast_phased.predict(u, 1.0).unwrap();
+            let b = fast_phased.update(y).unwrap();
+            assert_eq!((a.nis, a.dof), (b.nis, b.dof), "{mode:?}");
+            assert_eq!(fast_stepped.params(), fast_phased.params());
+            assert_eq!(
+                flat(fast_stepped.state_covariance()),
+                flat(fast_phased.state_covariance())
+            );
+        }
+        assert!((stepped.params()[0] - fast_stepped.params()[0]).abs() < 1e-12);
+    }
+}
+
 #[test]
 fn ekf_agrees_with_the_general_path_including_predict_and_update_alone() {
     let model = Dense::new(8, 3, 61);

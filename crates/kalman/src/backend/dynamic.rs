@@ -1,13 +1,15 @@
 //! The run-time-sized backend: faer matrices and kernels.
 
-use faer::{Mat, MatRef};
+use faer::{Accum, Mat, MatRef};
 
-use super::{Backend, MatrixStorage, sealed};
+use super::{Backend, DualBackend, DualWorkspace, MatrixStorage, parameter_jacobian, sealed};
 use crate::Result;
 use crate::Scalar;
 use crate::adaptive;
 use crate::backend::simd::Arithmetic;
 use crate::covariance::CovarianceUpdate;
+use crate::linalg;
+use crate::model::MeasurementParamJacobian;
 use crate::update::{self, UpdateStats, UpdateWorkspace};
 
 /// Sizes known at run time: faer matrices, blocked products and Cholesky
@@ -62,6 +64,12 @@ impl<T: Scalar> Backend<T> for Dynamic {
             fp.as_mut(),
             out.as_mut(),
         );
+    }
+
+    fn predict_covariance_identity<K: Arithmetic>(p: &Mat<T>, q: &Mat<T>, out: &mut Mat<T>) {
+        out.copy_from(q);
+        *out += p;
+        linalg::symmetrize(out.as_mut());
     }
 
     fn select(upd: &mut Self::Update, innovation: &Vec<T>) {
@@ -135,5 +143,106 @@ impl<T: Scalar> Backend<T> for Dynamic {
             upd.r_tmp.as_mut(),
             upd.r_hph.as_mut(),
         );
+    }
+}
+
+/// The dual EKF on faer: the two corrections one after the other.
+impl<T: Scalar> DualBackend<T> for Dynamic {
+    type X = Dynamic;
+    type Theta = Dynamic;
+    type Sensitivity = Mat<T>;
+    type ParamStateJac = Mat<T>;
+    // The parameter correction's checks follow the state's posterior.
+    const CHECKS_BEFORE_WRITES: bool = false;
+
+    fn check_sizes(_: usize, _: usize, _: usize) -> Result<()> {
+        Ok(())
+    }
+
+    fn new_param_update(p: usize, m: usize) -> DynamicUpdate<T> {
+        <Self as Backend<T>>::new_update(p, m)
+    }
+
+    fn sensitivity_prior<K: Arithmetic>(
+        out: &mut Mat<T>,
+        f_theta: &Mat<T>,
+        f: &Mat<T>,
+        w: &Mat<T>,
+    ) {
+        out.copy_from(f_theta);
+        linalg::mul(out.as_mut(), Accum::Add, f.as_ref(), w.as_ref(), T::one());
+    }
+
+    fn add_state_path<K: Arithmetic>(h_theta: &mut Mat<T>, h: &Mat<T>, w_prior: &Mat<T>) {
+        linalg::mul(
+            h_theta.as_mut(),
+            Accum::Add,
+            h.as_ref(),
+            w_prior.as_ref(),
+            T::one(),
+        );
+    }
+
+    fn sensitivity_post<K: Arithmetic>(ws: &mut DualWorkspace<T, Self>, used: usize) {
+        ws.w_post.copy_from(&ws.w_prior);
+        if used > 0 {
+            let p = ws.w_prior.ncols();
+            let mut hw = ws.hw.as_mut().submatrix_mut(0, 0, used, p);
+            let upd = &ws.upd_x.upd;
+            linalg::mul(
+                hw.as_mut(),
+                Accum::Replace,
+                upd.h_active(),
+                ws.w_prior.as_ref(),
+                T::one(),
+            );
+            linalg::mul(
+                ws.w_post.as_mut(),
+                Accum::Add,
+                upd.gain(),
+                hw.as_ref(),
+                -T::one(),
+            );
+        }
+    }
+
+    fn corrections<K: Arithmetic, M: MeasurementParamJacobian<T>>(
+        ws: &mut DualWorkspace<T, Self>,
+        model: &M,
+        r_x: &Mat<T>,
+        r_theta: &Mat<T>,
+        form: CovarianceUpdate,
+        frozen: Option<&[bool]>,
+        step: u64,
+        _: Option<&mut Mat<T>>,
+    ) -> Result<UpdateStats<T>> {
+        let stats = <Self as Backend<T>>::update::<K>(
+            &mut ws.upd_x,
+            "innovation covariance",
+            step,
+            &ws.x_prior,
+            &ws.p_x_prior,
+            &ws.h,
+            r_x,
+            form,
+            None,
+            &mut ws.x_post,
+            &mut ws.p_x_post,
+        )?;
+        parameter_jacobian::<T, Self, K, M>(ws, model)?;
+        <Self as Backend<T>>::update::<K>(
+            &mut ws.upd_theta,
+            "parameter innovation covariance",
+            step,
+            &ws.theta_prior,
+            &ws.p_theta_prior,
+            &ws.h_theta,
+            r_theta,
+            form,
+            frozen,
+            &mut ws.theta_post,
+            &mut ws.p_theta_post,
+        )?;
+        Ok(stats)
     }
 }

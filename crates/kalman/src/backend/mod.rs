@@ -1,12 +1,12 @@
 //! Linear-algebra backends: where a filter keeps its matrices and which
 //! kernels compute its products and its measurement update.
 //!
-//! The EKF ([`ExtendedKalmanFilter`](crate::ExtendedKalmanFilter)) and the
+//! The EKF ([`ExtendedKalmanFilter`](crate::ExtendedKalmanFilter)), the
 //! joint EKF ([`JointExtendedKalmanFilter`](crate::JointExtendedKalmanFilter))
-//! are written once, generic over a [`Backend`], in the manner of
-//! nalgebra's `Dim`: one code path, two storages. (The dual EKF and the
-//! static-parameter joint EKF are not yet: `DualEkf` and
-//! `small::SmallDualEkf` are two copies.)
+//! and the dual EKF ([`DualExtendedKalmanFilter`](crate::DualExtendedKalmanFilter),
+//! over a [`DualBackend`]: two filters and the matrices between them) are
+//! written once, generic over a [`Backend`], in the manner of nalgebra's
+//! `Dim`: one code path, two storages.
 //!
 //! - [`Dynamic`]: sizes known at run time; faer matrices, faer's blocked
 //!   products and Cholesky factorisation. The choice for large models
@@ -41,6 +41,7 @@
 //! # Ok::<(), kalman::KalmanError>(())
 //! ```
 
+mod dual;
 mod dynamic;
 pub(crate) mod fixed;
 pub(crate) mod simd;
@@ -50,8 +51,10 @@ use std::fmt::Debug;
 
 use faer::MatRef;
 
+pub use dual::DualBackend;
+pub(crate) use dual::{DualWorkspace, ParamOf, StateOf, parameter_jacobian};
 pub use dynamic::Dynamic;
-pub use fixed::Fixed;
+pub use fixed::{Fixed, FixedDual};
 pub use storage::{MatrixStorage, VectorStorage};
 
 use crate::covariance::CovarianceUpdate;
@@ -109,6 +112,15 @@ pub trait Backend<T: Scalar>: sealed::Sealed + Debug + Send + Sync + Sized + 'st
         p: &Self::StateMat,
         q: &Self::StateMat,
         fp: &mut Self::StateMat,
+        out: &mut Self::StateMat,
+    );
+
+    /// `P⁻ = P + Q`, symmetrised: the prediction with `F = I` (constant
+    /// parameters, paper Eq. 33).
+    #[doc(hidden)]
+    fn predict_covariance_identity<K: Arithmetic>(
+        p: &Self::StateMat,
+        q: &Self::StateMat,
         out: &mut Self::StateMat,
     );
 

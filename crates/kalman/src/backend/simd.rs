@@ -89,6 +89,54 @@ pub(crate) fn check_level(level: SimdLevel) -> Result<()> {
     }
 }
 
+/// A computation compiled once per SIMD level: a filter's step (or
+/// predict, or update) with its arguments. [`run_at`] is the one place
+/// where the level is chosen; every filter hands it its task.
+pub(crate) trait SimdTask {
+    /// What the computation returns.
+    type Output;
+    /// The computation with the kernels of `K`. Implementations are
+    /// `#[inline(always)]`, so that the body is compiled inside the
+    /// `#[target_feature]` function of each level.
+    fn run<K: Arithmetic>(self) -> Self::Output;
+}
+
+/// Runs `task` with the kernels of `level` when `dispatched` (a fixed-size
+/// backend), else with the baseline ones (faer dispatches inside its own
+/// kernels). `level` must be one this CPU supports: the filters hold only
+/// a detected level or one passed through [`check_level`].
+#[inline(always)]
+pub(crate) fn run_at<Task: SimdTask>(
+    dispatched: bool,
+    level: SimdLevel,
+    task: Task,
+) -> Task::Output {
+    if dispatched {
+        match level {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `level` is supported by this CPU (see above).
+            SimdLevel::Avx512 => return unsafe { run_avx512(task) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            SimdLevel::Avx2Fma => return unsafe { run_avx2(task) },
+            _ => {}
+        }
+    }
+    task.run::<Plain>()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+fn run_avx512<Task: SimdTask>(task: Task) -> Task::Output {
+    task.run::<Fused512>()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn run_avx2<Task: SimdTask>(task: Task) -> Task::Output {
+    task.run::<Fused256>()
+}
+
 /// How the kernels form `a·b + c` (fused where the level has FMA), the
 /// vector width in `f64` lanes the kernels block their loops for, and the
 /// kernels written with the level's intrinsics.

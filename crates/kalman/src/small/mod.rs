@@ -39,11 +39,10 @@
 // Numerical kernels index several arrays with the same loop variables.
 #![allow(clippy::needless_range_loop)]
 
-mod dual;
 mod static_joint;
 
 pub use crate::backend::fixed::SimdLevel;
+pub use crate::dual_ekf::SmallDualEkf;
 pub use crate::ekf::SmallEkf;
 pub use crate::joint_ekf::SmallJointEkf;
-pub use dual::SmallDualEkf;
 pub use static_joint::SmallStaticJointEkf;

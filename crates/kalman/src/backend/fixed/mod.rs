@@ -8,12 +8,14 @@
 
 pub(crate) mod adaptive;
 pub(crate) mod arrays;
+mod dual;
 pub(crate) mod kernels;
 pub(crate) mod matrix;
 pub(crate) mod symmetrize;
 pub(crate) mod update;
 
 pub use crate::backend::simd::SimdLevel;
+pub use dual::FixedDual;
 
 use faer::MatRef;
 
@@ -67,6 +69,15 @@ impl<T: Scalar, const N: usize, const M: usize> Backend<T> for Fixed<N, M> {
         out: &mut ArrayMatrix<T, N, N>,
     ) {
         predict_covariance::<K, T, N>(f, p, q, fp, out);
+    }
+
+    #[inline(always)]
+    fn predict_covariance_identity<K: Arithmetic>(
+        p: &ArrayMatrix<T, N, N>,
+        q: &ArrayMatrix<T, N, N>,
+        out: &mut ArrayMatrix<T, N, N>,
+    ) {
+        kernels::predict_covariance_identity::<K, T, N>(p, q, out);
     }
 
     #[inline(always)]
