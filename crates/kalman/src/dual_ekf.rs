@@ -5,6 +5,7 @@ use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 
 use crate::adaptive::NoiseAdaptation;
+use crate::backend::simd::call::{PREDICT, STEP, UPDATE};
 use crate::backend::simd::{Arithmetic, SimdLevel, SimdTask, check_level, run_at};
 use crate::backend::{
     Backend, DualBackend, DualWorkspace, Dynamic, FixedDual, MatrixStorage, ParamOf, StateOf,
@@ -146,14 +147,6 @@ impl<T: Scalar> DualEkfConfig<T> {
         self.covariance_repair = policy;
         self
     }
-}
-
-/// What one dispatched call does.
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Op {
-    Predict,
-    Update,
-    Step,
 }
 
 type XVec<T, B> = <StateOf<T, B> as Backend<T>>::StateVec;
@@ -385,7 +378,7 @@ where
     /// Time update of both filters (paper Eqs. 19–22, 29): `θ⁻`, `P_θ⁻`,
     /// `x⁻ = f(x, θ, u, Δt)`, `P_x⁻`, and the recurrent `W⁻`.
     pub fn predict(&mut self, u: &[T], dt: T) -> Result<()> {
-        self.dispatch(Op::Predict, u, dt, &[], None).map(|_| ())
+        self.dispatch::<PREDICT>(u, dt, &[], None).map(|_| ())
     }
 
     /// Measurement update of both filters with `y` (non-finite components
@@ -397,7 +390,7 @@ where
     /// [`update`](Self::update) using only the components where `mask`
     /// is true.
     pub fn update_masked(&mut self, y: &[T], mask: Option<&[bool]>) -> Result<StepReport<T>> {
-        self.dispatch(Op::Update, &[], T::zero(), y, mask)
+        self.dispatch::<UPDATE>(&[], T::zero(), y, mask)
     }
 
     /// One dual-EKF step with input `u`, time step `dt` and measurement `y`
@@ -415,21 +408,19 @@ where
         y: &[T],
         mask: Option<&[bool]>,
     ) -> Result<StepReport<T>> {
-        self.dispatch(Op::Step, u, dt, y, mask)
+        self.dispatch::<STEP>(u, dt, y, mask)
     }
 
-    fn dispatch(
+    fn dispatch<const OP: u8>(
         &mut self,
-        op: Op,
         u: &[T],
         dt: T,
         y: &[T],
         mask: Option<&[bool]>,
     ) -> Result<StepReport<T>> {
         let level = self.level;
-        let task = DualTask {
+        let task = DualTask::<'_, _, _, _, _, OP> {
             filter: self,
-            op,
             u,
             dt,
             y,
@@ -439,23 +430,22 @@ where
     }
 
     #[inline(always)]
-    fn run<K: Arithmetic>(
+    fn run<K: Arithmetic, const OP: u8>(
         &mut self,
-        op: Op,
         u: &[T],
         dt: T,
         y: &[T],
         mask: Option<&[bool]>,
     ) -> Result<StepReport<T>> {
-        if op != Op::Update {
+        if OP != UPDATE {
             self.check_inputs(u, dt)?;
         }
-        if op != Op::Predict {
+        if OP != PREDICT {
             self.check_measurement(y, mask)?;
         }
         let recurrent = self.mode == ParamJacobianMode::Recurrent;
-        match op {
-            Op::Predict => {
+        match OP {
+            PREDICT => {
                 self.predict_parameters::<K>(u, dt)?;
                 self.predict_states::<K>(u, dt)?;
                 let ws = &mut self.ws;
@@ -468,7 +458,7 @@ where
                 }
                 Ok(no_report())
             }
-            Op::Update => {
+            UPDATE => {
                 // The current estimates are the priors; W⁻ is the recurrent
                 // W, or the static ∂f/∂θ of the last prediction.
                 let ws = &mut self.ws;
@@ -481,7 +471,7 @@ where
                 }
                 self.correct_and_commit::<K>(y, mask)
             }
-            Op::Step => {
+            _ => {
                 self.predict_parameters::<K>(u, dt)?;
                 self.predict_states::<K>(u, dt)?;
                 self.correct_and_commit::<K>(y, mask)
@@ -725,16 +715,15 @@ where
 }
 
 /// One call of the filter, compiled per SIMD level.
-struct DualTask<'a, T: Scalar, M, PP, B: DualBackend<T>> {
+struct DualTask<'a, T: Scalar, M, PP, B: DualBackend<T>, const OP: u8> {
     filter: &'a mut DualExtendedKalmanFilter<T, M, PP, B>,
-    op: Op,
     u: &'a [T],
     dt: T,
     y: &'a [T],
     mask: Option<&'a [bool]>,
 }
 
-impl<T, M, PP, B> SimdTask for DualTask<'_, T, M, PP, B>
+impl<T, M, PP, B, const OP: u8> SimdTask for DualTask<'_, T, M, PP, B, OP>
 where
     T: Scalar,
     M: ProcessJacobian<T>
@@ -747,8 +736,7 @@ where
     type Output = Result<StepReport<T>>;
     #[inline(always)]
     fn run<K: Arithmetic>(self) -> Self::Output {
-        self.filter
-            .run::<K>(self.op, self.u, self.dt, self.y, self.mask)
+        self.filter.run::<K, OP>(self.u, self.dt, self.y, self.mask)
     }
 }
 

@@ -4,6 +4,7 @@
 use faer::{Mat, MatRef};
 
 use crate::adaptive::NoiseAdaptation;
+use crate::backend::simd::call::{PREDICT, STEP, UPDATE};
 use crate::backend::simd::{Arithmetic, SimdLevel, SimdTask, check_level, run_at};
 use crate::backend::{Backend, Dynamic, Fixed, MatrixStorage, VectorStorage};
 use crate::bounds::Bounds;
@@ -133,14 +134,6 @@ impl<T: Scalar, B: Backend<T>> Workspace<T, B> {
             upd: B::new_update(n, m),
         }
     }
-}
-
-/// What one dispatched call does.
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Op {
-    Predict,
-    Update,
-    Step,
 }
 
 /// The general extended Kalman filter, with its sizes known at run time
@@ -344,7 +337,7 @@ where
 
     /// Time update: `x⁻ = f(x, θ, u, Δt)`, `P⁻ = F P Fᵀ + Q`.
     pub fn predict(&mut self, u: &[T], dt: T) -> Result<()> {
-        self.dispatch(Op::Predict, u, dt, &[], None).map(|_| ())
+        self.dispatch::<PREDICT>(u, dt, &[], None).map(|_| ())
     }
 
     /// Measurement update with measurement `y` (non-finite components are
@@ -356,7 +349,7 @@ where
     /// Measurement update using only the components where `mask` is true
     /// (and `y` is finite).
     pub fn update_masked(&mut self, y: &[T], mask: Option<&[bool]>) -> Result<StepReport<T>> {
-        self.dispatch(Op::Update, &[], T::zero(), y, mask)
+        self.dispatch::<UPDATE>(&[], T::zero(), y, mask)
     }
 
     /// One predict-and-update step, atomic: on error nothing changes.
@@ -372,22 +365,20 @@ where
         y: &[T],
         mask: Option<&[bool]>,
     ) -> Result<StepReport<T>> {
-        self.dispatch(Op::Step, u, dt, y, mask)
+        self.dispatch::<STEP>(u, dt, y, mask)
     }
 
     /// Runs `op` with the kernels of the filter's SIMD level.
-    fn dispatch(
+    fn dispatch<const OP: u8>(
         &mut self,
-        op: Op,
         u: &[T],
         dt: T,
         y: &[T],
         mask: Option<&[bool]>,
     ) -> Result<StepReport<T>> {
         let level = self.level;
-        let task = EkfTask {
+        let task = EkfTask::<'_, _, _, _, OP> {
             filter: self,
-            op,
             u,
             dt,
             y,
@@ -397,27 +388,26 @@ where
     }
 
     #[inline(always)]
-    fn run<K: Arithmetic>(
+    fn run<K: Arithmetic, const OP: u8>(
         &mut self,
-        op: Op,
         u: &[T],
         dt: T,
         y: &[T],
         mask: Option<&[bool]>,
     ) -> Result<StepReport<T>> {
-        match op {
-            Op::Predict => {
+        match OP {
+            PREDICT => {
                 self.predict_into_workspace::<K>(u, dt)?;
                 self.x.take(&mut self.ws.x_prior);
                 self.p.take(&mut self.ws.p_prior);
                 Ok(no_report())
             }
-            Op::Update => {
+            UPDATE => {
                 self.ws.x_prior.assign(&self.x);
                 self.ws.p_prior.assign(&self.p);
                 self.update_from_workspace_prior::<K>(y, mask)
             }
-            Op::Step => {
+            _ => {
                 self.predict_into_workspace::<K>(u, dt)?;
                 self.update_from_workspace_prior::<K>(y, mask)
             }
@@ -540,16 +530,15 @@ where
 }
 
 /// One call of the filter, compiled per SIMD level.
-struct EkfTask<'a, T: Scalar, M, B: Backend<T>> {
+struct EkfTask<'a, T: Scalar, M, B: Backend<T>, const OP: u8> {
     filter: &'a mut ExtendedKalmanFilter<T, M, B>,
-    op: Op,
     u: &'a [T],
     dt: T,
     y: &'a [T],
     mask: Option<&'a [bool]>,
 }
 
-impl<T, M, B> SimdTask for EkfTask<'_, T, M, B>
+impl<T, M, B, const OP: u8> SimdTask for EkfTask<'_, T, M, B, OP>
 where
     T: Scalar,
     M: ProcessJacobian<T> + MeasurementJacobian<T>,
@@ -558,8 +547,7 @@ where
     type Output = Result<StepReport<T>>;
     #[inline(always)]
     fn run<K: Arithmetic>(self) -> Self::Output {
-        self.filter
-            .run::<K>(self.op, self.u, self.dt, self.y, self.mask)
+        self.filter.run::<K, OP>(self.u, self.dt, self.y, self.mask)
     }
 }
 

@@ -89,6 +89,17 @@ pub(crate) fn check_level(level: SimdLevel) -> Result<()> {
     }
 }
 
+/// What a dispatched filter call does, as a const parameter of its task
+/// so that each call's copy holds only its own path.
+pub(crate) mod call {
+    /// The time update alone.
+    pub const PREDICT: u8 = 0;
+    /// The measurement update alone.
+    pub const UPDATE: u8 = 1;
+    /// Both, committed together.
+    pub const STEP: u8 = 2;
+}
+
 /// A computation compiled once per SIMD level: a filter's step (or
 /// predict, or update) with its arguments. [`run_at`] is the one place
 /// where the level is chosen; every filter hands it its task.
