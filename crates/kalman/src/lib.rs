@@ -51,6 +51,7 @@ pub mod jacobian_check;
 pub mod joint_ekf;
 mod linalg;
 pub mod linear_model;
+pub mod linear_process;
 pub mod model;
 pub mod numeric;
 pub mod scalar;
@@ -82,6 +83,7 @@ pub use joint_ekf::{
     SmallJointEkf, Split,
 };
 pub use linear_model::LinearModel;
+pub use linear_process::LinearProcess;
 pub use model::{
     ConstantParameters, Dims, Measurement, MeasurementJacobian, MeasurementParamJacobian, Model,
     ParameterProcess, ParameterProcessJacobian, Process, ProcessJacobian, ProcessParamJacobian,
