@@ -202,7 +202,7 @@ fn main() -> std::result::Result<(), Box<dyn std::error::Error>> {
         },
     };
     let (dt, s) = (data.dt, data.start);
-    if data.z.is_empty() || !(dt > 0.0) {
+    if data.z.is_empty() || !dt.is_finite() || dt <= 0.0 {
         return Err(KalmanError::InvalidConfig {
             field: "data",
             message: "no ranges, or dt not positive".into(),

@@ -229,13 +229,8 @@ mod tests {
         let d = 6.0 - 32f64.sqrt();
         let k = [2.0, 1.0, 1.0].map(|v| v / 2f64.sqrt() * 0.4);
         let expected = [4.0 + k[0] * d, 1.0 + k[1] * d, 4.0 + k[2] * d];
-        for i in 0..3 {
-            assert!(
-                (ekf.state()[i] - expected[i]).abs() < 1e-12,
-                "{i}: {} vs {}",
-                ekf.state()[i],
-                expected[i]
-            );
+        for (i, (&got, &want)) in ekf.state().iter().zip(&expected).enumerate() {
+            assert!((got - want).abs() < 1e-12, "{i}: {got} vs {want}");
         }
         assert!((report.nis - d * d / 2.5).abs() < 1e-12);
         // P⁺ = P⁻ − K S Kᵀ (the optimal gain's Joseph form equals it).
