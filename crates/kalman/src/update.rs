@@ -119,12 +119,11 @@ impl<T: Scalar> UpdateWorkspace<T> {
         form: CovarianceUpdate,
         frozen: Option<&[bool]>,
         x_post: &mut [T],
-        mut p_post: MatMut<'_, T>,
+        p_post: MatMut<'_, T>,
     ) -> Result<UpdateStats<T>> {
-        let n = x_prior.len();
-        let ma = self.used;
         x_post.copy_from_slice(x_prior);
-        if ma == 0 {
+        if self.used == 0 {
+            let mut p_post = p_post;
             p_post.copy_from(p_prior);
             return Ok(UpdateStats {
                 dof: 0,
@@ -132,7 +131,29 @@ impl<T: Scalar> UpdateWorkspace<T> {
                 log_det_s: T::zero(),
             });
         }
-        // Gather the used rows of H and the used block of R.
+        self.factor_innovation_covariance(what, step, p_prior, h, r)?;
+        let form = self.solve_gain(form, frozen);
+        let (nis, log_det_s) = self.correct_state(x_post);
+        self.posterior_covariance(form, p_prior, p_post);
+        Ok(UpdateStats {
+            dof: self.used,
+            nis,
+            log_det_s,
+        })
+    }
+
+    /// The used rows of H and block of R gathered, `S = H P Hᵀ + R` (paper
+    /// Eq. 23's bracket) and its Cholesky factor `L`; errors if S is not
+    /// finite or not positive definite.
+    fn factor_innovation_covariance(
+        &mut self,
+        what: &'static str,
+        step: u64,
+        p_prior: MatRef<'_, T>,
+        h: MatRef<'_, T>,
+        r: MatRef<'_, T>,
+    ) -> Result<()> {
+        let (n, ma) = (p_prior.nrows(), self.used);
         for (a, &i) in self.active[..ma].iter().enumerate() {
             for j in 0..n {
                 self.h_a[(a, j)] = h[(i, j)];
@@ -142,13 +163,8 @@ impl<T: Scalar> UpdateWorkspace<T> {
             }
         }
         let h_a = self.h_a.as_ref().submatrix(0, 0, ma, n);
-        let r_a = self.r_a.as_ref().submatrix(0, 0, ma, ma);
         let mut pht = self.pht.as_mut().submatrix_mut(0, 0, n, ma);
         let mut s = self.s.as_mut().submatrix_mut(0, 0, ma, ma);
-        let mut l = self.l.as_mut().submatrix_mut(0, 0, ma, ma);
-        let mut kt = self.kt.as_mut().submatrix_mut(0, 0, ma, n);
-
-        // S = H P Hᵀ + R (paper Eq. 23's bracket).
         linalg::mul(
             pht.as_mut(),
             Accum::Replace,
@@ -156,7 +172,7 @@ impl<T: Scalar> UpdateWorkspace<T> {
             h_a.transpose(),
             T::one(),
         );
-        s.copy_from(r_a);
+        s.copy_from(self.r_a.as_ref().submatrix(0, 0, ma, ma));
         linalg::mul(s.as_mut(), Accum::Add, h_a, pht.as_ref(), T::one());
         linalg::symmetrize(s.as_mut());
         if let Some(idx) = first_non_finite(s.as_ref()) {
@@ -165,6 +181,7 @@ impl<T: Scalar> UpdateWorkspace<T> {
                 index: self.active[idx],
             });
         }
+        let mut l = self.l.as_mut().submatrix_mut(0, 0, ma, ma);
         l.copy_from(s.as_ref());
         if let Err(pivot) = self.chol.factor(l.as_mut()) {
             return Err(KalmanError::NotPositiveDefinite {
@@ -173,34 +190,46 @@ impl<T: Scalar> UpdateWorkspace<T> {
                 component: self.active[pivot],
             });
         }
+        Ok(())
+    }
 
-        // Kᵀ = S⁻¹ (P Hᵀ)ᵀ, by Cholesky solve.
-        kt.copy_from(pht.as_ref().transpose());
-        linalg::cholesky_solve(l.as_ref(), kt.as_mut());
-        let mut form = form;
-        if let Some(frozen) = frozen.filter(|f| f.iter().any(|&b| b)) {
-            for (j, _) in frozen.iter().enumerate().filter(|(_, b)| **b) {
-                for a in 0..ma {
-                    kt[(a, j)] = T::zero();
+    /// `Kᵀ = S⁻¹ (P Hᵀ)ᵀ` by Cholesky solve, the rows of `frozen`
+    /// components zeroed; the covariance form to use (Joseph when a
+    /// component is frozen: the standard form needs the optimal gain).
+    fn solve_gain(&mut self, form: CovarianceUpdate, frozen: Option<&[bool]>) -> CovarianceUpdate {
+        let (n, ma) = (self.kt.ncols(), self.used);
+        let mut kt = self.kt.as_mut().submatrix_mut(0, 0, ma, n);
+        kt.copy_from(self.pht.as_ref().submatrix(0, 0, n, ma).transpose());
+        linalg::cholesky_solve(self.l.as_ref().submatrix(0, 0, ma, ma), kt.as_mut());
+        match frozen.filter(|f| f.iter().any(|&b| b)) {
+            Some(frozen) => {
+                for (j, _) in frozen.iter().enumerate().filter(|(_, b)| **b) {
+                    for a in 0..ma {
+                        kt[(a, j)] = T::zero();
+                    }
                 }
+                CovarianceUpdate::Joseph
             }
-            form = CovarianceUpdate::Joseph;
+            None => form,
         }
+    }
 
+    /// `x⁺ = x⁻ + K d` (paper Eq. 24) into `x_post` (which holds `x⁻`), and
+    /// the NIS `dᵀ S⁻¹ d = |L⁻¹ d|²` and `ln det S = 2 Σ ln L_ii`.
+    fn correct_state(&mut self, x_post: &mut [T]) -> (T, T) {
         // Vector operations are plain loops, not faer kernels: faer's SIMD
         // paths depend on the alignment of the data, and `Vec` storage has
         // no fixed alignment, so a kernel could round differently in two
         // filters holding the same numbers (and checkpoints must resume bit
         // for bit).
-        // x⁺ = x⁻ + K d (Eq. 24).
+        let ma = self.used;
         let d = &self.d[..ma];
         for (a, &da) in d.iter().enumerate() {
             for (i, xi) in x_post.iter_mut().enumerate() {
-                *xi += kt[(a, i)] * da;
+                *xi += self.kt[(a, i)] * da;
             }
         }
-
-        // NIS = dᵀ S⁻¹ d = |L⁻¹ d|² (forward substitution), ln det S = 2 Σ ln L_ii.
+        let l = &self.l;
         let z = &mut self.z[..ma];
         for i in 0..ma {
             let mut acc = d[i];
@@ -211,29 +240,36 @@ impl<T: Scalar> UpdateWorkspace<T> {
         }
         let nis = z.iter().fold(T::zero(), |acc, &zi| acc + zi * zi);
         let log_det_s = (0..ma).fold(T::zero(), |acc, i| acc + l[(i, i)].ln()) * T::lit(2.0);
+        (nis, log_det_s)
+    }
 
+    /// `P⁺` in `form`: standard `P⁻ − K (H P⁻)` (paper Eq. 25), or Joseph
+    /// `(I − K H) P⁻ (I − K H)ᵀ + K R Kᵀ`; symmetrised.
+    fn posterior_covariance(
+        &mut self,
+        form: CovarianceUpdate,
+        p_prior: MatRef<'_, T>,
+        mut p_post: MatMut<'_, T>,
+    ) {
+        let (n, ma) = (p_prior.nrows(), self.used);
+        let kt = self.kt.as_ref().submatrix(0, 0, ma, n);
+        let pht = self.pht.as_ref().submatrix(0, 0, n, ma);
         match form {
             CovarianceUpdate::Standard => {
-                // P⁺ = P⁻ − K (H P⁻) (Eq. 25), H P⁻ = (P⁻ Hᵀ)ᵀ.
+                // H P⁻ = (P⁻ Hᵀ)ᵀ.
                 p_post.copy_from(p_prior);
                 linalg::mul(
                     p_post.as_mut(),
                     Accum::Add,
-                    kt.as_ref().transpose(),
-                    pht.as_ref().transpose(),
+                    kt.transpose(),
+                    pht.transpose(),
                     -T::one(),
                 );
             }
             CovarianceUpdate::Joseph => {
-                // A = I − K H; P⁺ = A P⁻ Aᵀ + K R Kᵀ.
+                let h_a = self.h_a.as_ref().submatrix(0, 0, ma, n);
                 let mut a = self.a.as_mut();
-                linalg::mul(
-                    a.as_mut(),
-                    Accum::Replace,
-                    kt.as_ref().transpose(),
-                    h_a,
-                    -T::one(),
-                );
+                linalg::mul(a.as_mut(), Accum::Replace, kt.transpose(), h_a, -T::one());
                 for i in 0..n {
                     a[(i, i)] += T::one();
                 }
@@ -252,28 +288,12 @@ impl<T: Scalar> UpdateWorkspace<T> {
                     T::one(),
                 );
                 let mut kr = self.kr.as_mut().submatrix_mut(0, 0, n, ma);
-                linalg::mul(
-                    kr.as_mut(),
-                    Accum::Replace,
-                    kt.as_ref().transpose(),
-                    r_a,
-                    T::one(),
-                );
-                linalg::mul(
-                    p_post.as_mut(),
-                    Accum::Add,
-                    kr.as_ref(),
-                    kt.as_ref(),
-                    T::one(),
-                );
+                let r_a = self.r_a.as_ref().submatrix(0, 0, ma, ma);
+                linalg::mul(kr.as_mut(), Accum::Replace, kt.transpose(), r_a, T::one());
+                linalg::mul(p_post.as_mut(), Accum::Add, kr.as_ref(), kt, T::one());
             }
         }
         linalg::symmetrize(p_post.as_mut());
-        Ok(UpdateStats {
-            dof: ma,
-            nis,
-            log_det_s,
-        })
     }
 }
 

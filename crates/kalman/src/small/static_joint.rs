@@ -49,8 +49,10 @@ use faer::{MatMut, MatRef};
 
 use crate::backend::fixed::arrays::{self as common, check_size};
 use crate::backend::fixed::kernels::{Init, axpy_upper, chunk_block, upper_fits};
+use crate::backend::fixed::ldl::Ldl;
 use crate::backend::fixed::matrix::{self, ArrayMatrix, view};
-use crate::backend::simd::{Arithmetic, Fused256, Fused512, Plain, SimdLevel};
+use crate::backend::simd::call::{PREDICT, STEP, UPDATE};
+use crate::backend::simd::{Arithmetic, SimdLevel, SimdTask, run_at};
 use crate::bounds::Bounds;
 use crate::checkpoint::{self, EkfCheckpoint, MatrixData};
 use crate::covariance::{CovarianceRepair, CovarianceUpdate};
@@ -111,10 +113,8 @@ struct Workspace<T, const N: usize, const P: usize, const Z: usize, const MM: us
     s: ArrayMatrix<T, MM, MM>,
     /// `S` as computed, before any gating.
     s0: ArrayMatrix<T, MM, MM>,
-    l: ArrayMatrix<T, MM, MM>,
-    ld: ArrayMatrix<T, MM, MM>,
-    pivot: [T; MM],
-    inv_pivot: [T; MM],
+    /// `S = L D Lᵀ`.
+    ldl: Ldl<T, MM>,
     s_full: ArrayMatrix<T, MM, MM>,
     /// Treat every parameter column as active (tests: the dense
     /// computation the scan must reproduce).
@@ -149,22 +149,11 @@ impl<T: Scalar, const N: usize, const P: usize, const Z: usize, const MM: usize>
             hu: matrix::zeros(),
             s: matrix::zeros(),
             s0: matrix::zeros(),
-            l: matrix::zeros(),
-            ld: matrix::zeros(),
-            pivot: [T::zero(); MM],
-            inv_pivot: [T::zero(); MM],
+            ldl: Ldl::new(),
             s_full: ArrayMatrix([[T::nan(); MM]; MM]),
             dense: false,
         }
     }
-}
-
-/// What one dispatched call does.
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Op {
-    Predict,
-    Update,
-    Step,
 }
 
 /// The joint EKF for `N` states and `P` **static** parameters (a random
@@ -469,7 +458,7 @@ where
     /// Time update: `x⁻ = f(x, θ, u, Δt)`, `θ⁻ = θ`, and the covariance of
     /// the module docs.
     pub fn predict(&mut self, u: &[T], dt: T) -> Result<()> {
-        self.dispatch(Op::Predict, u, dt, &[], None).map(|_| ())
+        self.dispatch::<PREDICT>(u, dt, &[], None).map(|_| ())
     }
 
     /// Measurement update (non-finite components are missing).
@@ -479,7 +468,7 @@ where
 
     /// Measurement update using only the components where `mask` is true.
     pub fn update_masked(&mut self, y: &[T], mask: Option<&[bool]>) -> Result<StepReport<T>> {
-        self.dispatch(Op::Update, &[], T::zero(), y, mask)
+        self.dispatch::<UPDATE>(&[], T::zero(), y, mask)
             .map(unwrap_report)
     }
 
@@ -498,53 +487,50 @@ where
         y: &[T],
         mask: Option<&[bool]>,
     ) -> Result<StepReport<T>> {
-        self.dispatch(Op::Step, u, dt, y, mask).map(unwrap_report)
+        self.dispatch::<STEP>(u, dt, y, mask).map(unwrap_report)
     }
 
-    fn dispatch(
+    fn dispatch<const OP: u8>(
         &mut self,
-        op: Op,
         u: &[T],
         dt: T,
         y: &[T],
         mask: Option<&[bool]>,
     ) -> Result<Option<StepReport<T>>> {
-        match self.level {
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: `level` is only ever a level this CPU supports
-            // (detected, or checked by `with_simd_level`).
-            SimdLevel::Avx512 => unsafe { run_avx512(self, op, u, dt, y, mask) },
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above.
-            SimdLevel::Avx2Fma => unsafe { run_avx2(self, op, u, dt, y, mask) },
-            _ => self.run::<Plain>(op, u, dt, y, mask),
-        }
+        let level = self.level;
+        let task = StaticJointTask::<'_, _, _, N, P, Z, MM, OP> {
+            filter: self,
+            u,
+            dt,
+            y,
+            mask,
+        };
+        run_at(true, level, task)
     }
 
     #[inline(always)]
-    fn run<K: Arithmetic>(
+    fn run<K: Arithmetic, const OP: u8>(
         &mut self,
-        op: Op,
         u: &[T],
         dt: T,
         y: &[T],
         mask: Option<&[bool]>,
     ) -> Result<Option<StepReport<T>>> {
-        match op {
-            Op::Predict => {
+        match OP {
+            PREDICT => {
                 self.predict_prior::<K>(u, dt)?;
                 commit_prior(&mut self.p, &self.ws.y, &self.q_theta);
                 K::mirror_lower(&mut self.p);
                 self.z = self.ws.z_prior;
                 Ok(None)
             }
-            Op::Update => {
+            UPDATE => {
                 let ws = &mut self.ws;
                 ws.z_prior = self.z;
                 ws.y.copy_from_slice(&self.p[..N]);
                 self.update_from_prior::<K>(y, mask, false).map(Some)
             }
-            Op::Step => {
+            _ => {
                 self.predict_prior::<K>(u, dt)?;
                 self.update_from_prior::<K>(y, mask, true).map(Some)
             }
@@ -595,75 +581,7 @@ where
             });
         }
         ws.z_prior[N..].copy_from_slice(theta);
-        let nf = compact_active(&mut ws.fa, N, &mut ws.act_f, ws.dense);
-        ws.nf = nf;
-        for r in 0..nf {
-            ws.idx_f[N + r] = N + ws.act_f[r];
-        }
-        let kn = N + nf;
-        let one = T::one();
-        // Y = P[:, idx] Faᵀ: column j accumulates the columns of P at idx
-        // scaled by row j of Fa (the θ columns of P gathered first).
-        let fa = &ws.fa;
-        tall_product::<K, T, Z>(
-            &mut ws.y[..],
-            |_, _| (0, Z),
-            N,
-            Init::Zero,
-            one,
-            &p[..N],
-            N,
-            |k, j| fa[k][j],
-        );
-        if nf > 0 {
-            for r in 0..nf {
-                ws.pc[r] = p[N + ws.act_f[r]];
-            }
-            tall_product::<K, T, Z>(
-                &mut ws.y[..],
-                |_, _| (0, Z),
-                N,
-                Init::InPlace,
-                one,
-                &ws.pc[..nf],
-                nf,
-                |r, j| fa[N + r][j],
-            );
-        }
-        // P_xx⁻ = Q_x + Fa Y[idx, :], symmetric: the upper triangle
-        // mirrored where the size splits into vector chunks.
-        let (y, idx) = (&ws.y, &ws.idx_f);
-        if upper_fits::<K, N>() {
-            axpy_upper::<K, T, N>(
-                &mut ws.pxx,
-                Init::From(&self.q_x[..]),
-                one,
-                &fa[..],
-                kn,
-                |k, j| y[j][idx[k]],
-            );
-            K::mirror_upper(&mut ws.pxx);
-        } else {
-            // The full product in row chunks of vectors (the remainder row
-            // by row), as the tall products: `axpy_columns` holds whole
-            // columns in registers, which at N = 18 (not a whole number of
-            // vectors) allows two columns at a time and spent a seventh of
-            // the step on shuffles. The same sums in the same order.
-            tall_product::<K, T, N>(
-                &mut ws.pxx[..],
-                |_, _| (0, N),
-                N,
-                Init::From(&self.q_x[..]),
-                one,
-                &fa[..],
-                kn,
-                |k, j| y[j][idx[k]],
-            );
-            K::symmetrize(&mut ws.pxx);
-        }
-        for (yc, pc) in ws.y.iter_mut().zip(ws.pxx.iter()) {
-            yc[..N].copy_from_slice(pc);
-        }
+        ws.prior_covariance::<K>(p, &self.q_x);
         Ok(())
     }
 
@@ -733,10 +651,10 @@ where
         Ok(report)
     }
 
-    /// The correction with `ma` used components: `U`, `S`, the factor, the
-    /// gate, the gain, and — once nothing can fail — the commit of `z⁺` and
-    /// `P⁺`. Returns the statistics of the configured `S` and whether the
-    /// step was gated.
+    /// The correction with `ma` used components (paper Eqs. 23–25 on the
+    /// augmented state): `U`, `S`, the factor, the gate, the gain, and —
+    /// once nothing can fail — the commit of `z⁺` and `P⁺`. Returns the
+    /// statistics of the configured `S` and whether the step was gated.
     #[inline(always)]
     fn correct<K: Arithmetic>(
         &mut self,
@@ -744,29 +662,14 @@ where
         step: u64,
         from_prediction: bool,
     ) -> Result<(UpdateStats<T>, bool)> {
-        let one = T::one();
-        let Self {
-            p,
-            ws,
-            q_theta,
-            r,
-            frozen,
-            any_frozen,
-            all_frozen,
-            gate,
-            gate_holds_parameters,
-            covariance_update,
-            bounds,
-            z,
-            ..
-        } = self;
+        let (p, ws, q_theta) = (&mut self.p, &mut self.ws, &self.q_theta);
         if ma == 0 {
             // No measurement: the posterior is the prior.
             if from_prediction {
                 commit_prior(p, &ws.y, q_theta);
                 K::mirror_lower(p);
             }
-            *z = ws.z_prior;
+            self.z = ws.z_prior;
             let none = UpdateStats {
                 dof: 0,
                 nis: T::zero(),
@@ -774,22 +677,146 @@ where
             };
             return Ok((none, false));
         }
-
-        // The active columns of H_θ, moved to N..N + nh.
-        let nh = compact_active(&mut ws.h, N, &mut ws.act_h, ws.dense);
-        ws.nh = nh;
-        for r in 0..nh {
-            ws.idx_h[N + r] = N + ws.act_h[r];
+        ws.cross_covariance::<K>(ma, p, q_theta, from_prediction);
+        ws.innovation_covariance::<K>(ma, &self.r)?;
+        ws.ldl
+            .factor(&ws.s, ma, &ws.active, "innovation covariance", step)?;
+        let (nis, log_det_s) = ws.ldl.nis_and_log_det(ma, &ws.d);
+        let gated = match self.gate {
+            Some(limit) if nis > T::lit(limit) => {
+                ws.gate_measurement_noise(ma, &self.r, nis / T::lit(limit));
+                ws.ldl
+                    .factor(&ws.s, ma, &ws.active, "innovation covariance", step)?;
+                true
+            }
+            _ => false,
+        };
+        // Everything fallible is done.
+        let hold_all = (gated && self.gate_holds_parameters) || self.all_frozen;
+        let frozen = (!hold_all && self.any_frozen).then_some(&self.frozen);
+        ws.gain_and_state::<K>(ma, hold_all, frozen, self.bounds.as_ref());
+        let joseph =
+            hold_all || self.any_frozen || self.covariance_update == CovarianceUpdate::Joseph;
+        if from_prediction {
+            commit_prior(p, &ws.y, q_theta);
         }
-        let knh = N + nh;
+        ws.posterior_covariance::<K>(ma, joseph, hold_all, p);
+        self.z = ws.z_post;
+        let stats = UpdateStats {
+            dof: ma,
+            nis,
+            log_det_s,
+        };
+        Ok((stats, gated))
+    }
+}
 
-        // U = P⁻ Hᵀ = P⁻[:, 0..N] H_xᵀ + P⁻[:, N + B] H_θ[:, B]ᵀ, over whole
-        // columns; the θ columns of P⁻ gathered (their first N rows are
-        // rows of y).
+/// The phases of the correction, on the workspace (module docs for the
+/// names).
+impl<T: Scalar, const N: usize, const P: usize, const Z: usize, const MM: usize>
+    Workspace<T, N, P, Z, MM>
+{
+    /// The prior's first N columns into `y` (paper Eq. 22 on the augmented
+    /// state, `F = [[F_x, F_θ], [0, I]]`): `Y = P[:, idx] Faᵀ` over the
+    /// active columns of `F_θ`, then `P_xx⁻ = Q_x + Fa Y[idx, :]`.
+    #[inline(always)]
+    fn prior_covariance<K: Arithmetic>(
+        &mut self,
+        p: &ArrayMatrix<T, Z, Z>,
+        q_x: &ArrayMatrix<T, N, N>,
+    ) {
+        let nf = compact_active(&mut self.fa, N, &mut self.act_f, self.dense);
+        self.nf = nf;
+        for r in 0..nf {
+            self.idx_f[N + r] = N + self.act_f[r];
+        }
+        let kn = N + nf;
+        let one = T::one();
+        // Y = P[:, idx] Faᵀ: column j accumulates the columns of P at idx
+        // scaled by row j of Fa (the θ columns of P gathered first).
+        let fa = &self.fa;
+        tall_product::<K, T, Z>(
+            &mut self.y[..],
+            |_, _| (0, Z),
+            N,
+            Init::Zero,
+            one,
+            &p[..N],
+            N,
+            |k, j| fa[k][j],
+        );
+        if nf > 0 {
+            for r in 0..nf {
+                self.pc[r] = p[N + self.act_f[r]];
+            }
+            tall_product::<K, T, Z>(
+                &mut self.y[..],
+                |_, _| (0, Z),
+                N,
+                Init::InPlace,
+                one,
+                &self.pc[..nf],
+                nf,
+                |r, j| fa[N + r][j],
+            );
+        }
+        // P_xx⁻ = Q_x + Fa Y[idx, :], symmetric: the upper triangle
+        // mirrored where the size splits into vector chunks.
+        let (y, idx) = (&self.y, &self.idx_f);
+        if upper_fits::<K, N>() {
+            axpy_upper::<K, T, N>(
+                &mut self.pxx,
+                Init::From(&q_x[..]),
+                one,
+                &fa[..],
+                kn,
+                |k, j| y[j][idx[k]],
+            );
+            K::mirror_upper(&mut self.pxx);
+        } else {
+            // The full product in row chunks of vectors (the remainder row
+            // by row), as the tall products: `axpy_columns` holds whole
+            // columns in registers, which at N = 18 (not a whole number of
+            // vectors) allows two columns at a time and spent a seventh of
+            // the step on shuffles. The same sums in the same order.
+            tall_product::<K, T, N>(
+                &mut self.pxx[..],
+                |_, _| (0, N),
+                N,
+                Init::From(&q_x[..]),
+                one,
+                &fa[..],
+                kn,
+                |k, j| y[j][idx[k]],
+            );
+            K::symmetrize(&mut self.pxx);
+        }
+        for (yc, pc) in self.y.iter_mut().zip(self.pxx.iter()) {
+            yc[..N].copy_from_slice(pc);
+        }
+    }
+
+    /// `U = P⁻ Hᵀ = P⁻[:, 0..N] H_xᵀ + P⁻[:, N + B] H_θ[:, B]ᵀ` over whole
+    /// columns, with the active columns of `H_θ` moved to `N..N + nh`
+    /// first; the θ columns of `P⁻` are gathered (their first N rows are
+    /// rows of `y`, the θθ diagonal gains `Q_θ` if `from_prediction`).
+    #[inline(always)]
+    fn cross_covariance<K: Arithmetic>(
+        &mut self,
+        ma: usize,
+        p: &ArrayMatrix<T, Z, Z>,
+        q_theta: &[T; P],
+        from_prediction: bool,
+    ) {
+        let nh = compact_active(&mut self.h, N, &mut self.act_h, self.dense);
+        self.nh = nh;
         for r in 0..nh {
-            let t = ws.act_h[r];
-            let col = &mut ws.pc[r];
-            for (c, yc) in col[..N].iter_mut().zip(ws.y.iter()) {
+            self.idx_h[N + r] = N + self.act_h[r];
+        }
+        for r in 0..nh {
+            let t = self.act_h[r];
+            let col = &mut self.pc[r];
+            for (c, yc) in col[..N].iter_mut().zip(self.y.iter()) {
                 *c = yc[N + t];
             }
             col[N..].copy_from_slice(&p[N + t][N..]);
@@ -797,138 +824,144 @@ where
                 col[N + t] += q_theta[t];
             }
         }
-        {
-            let ubf = ws.ub.as_flattened_mut();
-            let (h, active) = (&ws.h, &ws.active);
+        let ubf = self.ub.as_flattened_mut();
+        let (h, active) = (&self.h, &self.active);
+        tall_product::<K, T, Z>(
+            &mut ubf[..ma],
+            |_, _| (0, Z),
+            ma,
+            Init::Zero,
+            T::one(),
+            &self.y[..],
+            N,
+            |j, a| h[j][active[a]],
+        );
+        if nh > 0 {
             tall_product::<K, T, Z>(
                 &mut ubf[..ma],
                 |_, _| (0, Z),
                 ma,
-                Init::Zero,
-                one,
-                &ws.y[..],
-                N,
-                |j, a| h[j][active[a]],
+                Init::InPlace,
+                T::one(),
+                &self.pc[..nh],
+                nh,
+                |r, a| h[N + r][active[a]],
             );
-            if nh > 0 {
-                tall_product::<K, T, Z>(
-                    &mut ubf[..ma],
-                    |_, _| (0, Z),
-                    ma,
-                    Init::InPlace,
-                    one,
-                    &ws.pc[..nh],
-                    nh,
-                    |r, a| h[N + r][active[a]],
-                );
-            }
         }
+    }
 
-        // S = H U + R on the used components: column b from MM-vector
-        // multiply–adds over the columns of H in four partial sums; the
-        // upper triangle kept and mirrored, so S is symmetric.
-        {
-            let ubf = ws.ub.as_flattened();
-            for b in 0..ma {
-                let ub = &ubf[b];
-                let mut part = [[T::zero(); MM]; 4];
-                for k in 0..knh {
-                    let col = ws.idx_h[k];
-                    let c = ub[col];
-                    // By column, not by position: a skipped zero column
-                    // leaves the others' sums as they are.
-                    let pp = &mut part[col % 4];
-                    for (pv, &hv) in pp.iter_mut().zip(&ws.h[k]) {
-                        *pv = K::madd(hv, c, *pv);
-                    }
-                }
-                let rb = &r[ws.active[b]];
-                for a in 0..=b {
-                    let i = ws.active[a];
-                    let v = (part[0][i] + part[1][i]) + (part[2][i] + part[3][i]);
-                    ws.hu[b][a] = v;
-                    let sv = rb[i] + v;
-                    ws.s[b][a] = sv;
-                    ws.s[a][b] = sv;
+    /// `S = H U + R` on the used components: column b from MM-vector
+    /// multiply–adds over the columns of H in four partial sums; the
+    /// upper triangle kept and mirrored, so S is symmetric. `H U` is kept
+    /// for the gate, and S as computed in `s0`. Errors if S is not finite.
+    #[inline(always)]
+    fn innovation_covariance<K: Arithmetic>(
+        &mut self,
+        ma: usize,
+        r: &ArrayMatrix<T, MM, MM>,
+    ) -> Result<()> {
+        let ubf = self.ub.as_flattened();
+        for b in 0..ma {
+            let ub = &ubf[b];
+            let mut part = [[T::zero(); MM]; 4];
+            for k in 0..N + self.nh {
+                let col = self.idx_h[k];
+                let c = ub[col];
+                // By column, not by position: a skipped zero column
+                // leaves the others' sums as they are.
+                let pp = &mut part[col % 4];
+                for (pv, &hv) in pp.iter_mut().zip(&self.h[k]) {
+                    *pv = K::madd(hv, c, *pv);
                 }
             }
-        }
-        let mut finite = true;
-        for col in &ws.s[..ma] {
-            for v in &col[..ma] {
-                finite &= v.is_finite();
+            let rb = &r[self.active[b]];
+            for a in 0..=b {
+                let i = self.active[a];
+                let v = (part[0][i] + part[1][i]) + (part[2][i] + part[3][i]);
+                self.hu[b][a] = v;
+                let sv = rb[i] + v;
+                self.s[b][a] = sv;
+                self.s[a][b] = sv;
             }
         }
-        if !finite {
-            let row = (0..ma)
-                .find(|&i| (0..ma).any(|j| !ws.s[j][i].is_finite()))
-                .unwrap_or(0);
+        let bad = (0..ma).find(|&i| (0..ma).any(|j| !self.s[j][i].is_finite()));
+        if let Some(row) = bad {
             return Err(KalmanError::NonFinite {
                 what: "innovation covariance",
-                index: ws.active[row],
+                index: self.active[row],
             });
         }
-        ws.s0 = ws.s;
-        ws.factor(ma, step)?;
-        let (nis, log_det_s) = ws.nis_and_log_det(ma);
+        self.s0 = self.s;
+        Ok(())
+    }
 
-        // The gate: R scaled by NIS/gate, the parameters held (unless told
-        // to learn from the bounded correction too).
-        let gated = match *gate {
-            Some(limit) if nis > T::lit(limit) => {
-                let c = nis / T::lit(limit);
-                for b in 0..ma {
-                    let rb = &r[ws.active[b]];
-                    for a in 0..=b {
-                        let sv = rb[ws.active[a]] * c + ws.hu[b][a];
-                        ws.s[b][a] = sv;
-                        ws.s[a][b] = sv;
-                    }
-                }
-                ws.factor(ma, step)?;
-                true
+    /// The gate: `S' = H U + c R` with `c = NIS / gate` (R inflated until
+    /// the innovation is at the gate).
+    #[inline(always)]
+    fn gate_measurement_noise(&mut self, ma: usize, r: &ArrayMatrix<T, MM, MM>, c: T) {
+        for b in 0..ma {
+            let rb = &r[self.active[b]];
+            for a in 0..=b {
+                let sv = rb[self.active[a]] * c + self.hu[b][a];
+                self.s[b][a] = sv;
+                self.s[a][b] = sv;
             }
-            _ => false,
-        };
+        }
+    }
 
-        // Everything fallible is done. K = U S⁻¹.
-        let hold_all = (gated && *gate_holds_parameters) || *all_frozen;
-        let kaf = ws.ka.as_flattened_mut();
-        let ubf = ws.ub.as_flattened_mut();
-        gain::<K, T, Z, MM>(ma, &ws.l, &ws.ld, &ws.inv_pivot, kaf, ubf);
+    /// `K = U S⁻¹`, its parameter rows zeroed where held (all with
+    /// `hold_all`, else the `frozen` ones), and `z⁺ = z⁻ + K d` with the
+    /// parameters clamped to `bounds`.
+    #[inline(always)]
+    fn gain_and_state<K: Arithmetic>(
+        &mut self,
+        ma: usize,
+        hold_all: bool,
+        frozen: Option<&[bool; P]>,
+        bounds: Option<&Bounds<T>>,
+    ) {
+        let kaf = self.ka.as_flattened_mut();
+        self.ldl.solve::<K, Z>(ma, self.ub.as_flattened(), kaf);
         if hold_all {
             for k in &mut kaf[..ma] {
-                for v in &mut k[N..] {
-                    *v = T::zero();
-                }
+                k[N..].fill(T::zero());
             }
-        } else if *any_frozen {
+        } else if let Some(frozen) = frozen {
             for (i, _) in frozen.iter().enumerate().filter(|(_, f)| **f) {
                 for k in &mut kaf[..ma] {
                     k[N + i] = T::zero();
                 }
             }
         }
-        let joseph = hold_all || *any_frozen || *covariance_update == CovarianceUpdate::Joseph;
-
-        // z⁺ = z⁻ + K d.
-        ws.z_post = ws.z_prior;
+        self.z_post = self.z_prior;
         for a in 0..ma {
-            let da = ws.d[a];
-            for (x, &kv) in ws.z_post.iter_mut().zip(&kaf[a]) {
+            let da = self.d[a];
+            for (x, &kv) in self.z_post.iter_mut().zip(&kaf[a]) {
                 *x = K::madd(kv, da, *x);
             }
         }
         if let Some(b) = bounds {
-            b.clamp(&mut ws.z_post[N..]);
+            b.clamp(&mut self.z_post[N..]);
         }
+    }
 
-        // P⁺ = P⁻ − [K | U − K S] [U | K]ᵀ (Joseph) or P⁻ − K Uᵀ (standard).
+    /// `P⁺ = P⁻ − [K | U − K S] [U | K]ᵀ` (Joseph) or `P⁻ − K Uᵀ`
+    /// (standard) in place of `p`, which holds the prior.
+    #[inline(always)]
+    fn posterior_covariance<K: Arithmetic>(
+        &mut self,
+        ma: usize,
+        joseph: bool,
+        hold_all: bool,
+        p: &mut ArrayMatrix<T, Z, Z>,
+    ) {
+        let kaf = self.ka.as_flattened_mut();
+        let ubf = self.ub.as_flattened_mut();
         let kn = if joseph {
             for b in 0..ma {
                 let mut w = ubf[b];
                 for a in 0..ma {
-                    let c = -ws.s[b][a];
+                    let c = -self.s[b][a];
                     for (x, &kv) in w.iter_mut().zip(&kaf[a]) {
                         *x = K::madd(kv, c, *x);
                     }
@@ -940,9 +973,6 @@ where
         } else {
             ma
         };
-        if from_prediction {
-            commit_prior(p, &ws.y, q_theta);
-        }
         // The lower triangle: the rows from each block's first column on
         // (the few above the diagonal in a block are overwritten by the
         // mirror). With every parameter held, the rows N.. of K are zero
@@ -954,119 +984,12 @@ where
             |j0, _| (j0, Z),
             columns,
             Init::InPlace,
-            -one,
+            -T::one(),
             a,
             kn,
             |k, j| bcols[k][j],
         );
         K::mirror_lower(p);
-        *z = ws.z_post;
-        Ok((
-            UpdateStats {
-                dof: ma,
-                nis,
-                log_det_s,
-            },
-            gated,
-        ))
-    }
-}
-
-impl<T: Scalar, const N: usize, const P: usize, const Z: usize, const MM: usize>
-    Workspace<T, N, P, Z, MM>
-{
-    /// `S = L D Lᵀ` with unit lower `L` (as `small::update`): a pivot that
-    /// is not positive and finite is the general path's
-    /// `NotPositiveDefinite`, naming the measurement component.
-    #[inline(always)]
-    fn factor(&mut self, ma: usize, step: u64) -> Result<()> {
-        #[allow(clippy::neg_cmp_op_on_partial_ord)]
-        for j in 0..ma {
-            let mut dj = self.s[j][j];
-            for k in 0..j {
-                dj -= self.l[k][j] * self.ld[k][j];
-            }
-            if !(dj > T::zero()) || !dj.is_finite() {
-                return Err(KalmanError::NotPositiveDefinite {
-                    what: "innovation covariance",
-                    step,
-                    component: self.active[j],
-                });
-            }
-            let inv = T::one() / dj;
-            self.pivot[j] = dj;
-            self.inv_pivot[j] = inv;
-            for i in (j + 1)..ma {
-                let mut v = self.s[j][i];
-                for k in 0..j {
-                    v -= self.l[k][i] * self.ld[k][j];
-                }
-                self.ld[j][i] = v;
-                self.l[j][i] = v * inv;
-            }
-        }
-        Ok(())
-    }
-
-    /// NIS = `Σ z_i² / d_i` with `z = L⁻¹ d`, and ln det S = ln Π d_i.
-    #[inline(always)]
-    fn nis_and_log_det(&self, ma: usize) -> (T, T) {
-        let mut zv = [T::zero(); MM];
-        let mut nis = T::zero();
-        for i in 0..ma {
-            let mut acc = self.d[i];
-            for k in 0..i {
-                acc -= self.l[k][i] * zv[k];
-            }
-            zv[i] = acc;
-            nis += acc * acc * self.inv_pivot[i];
-        }
-        let prod = self.pivot[..ma].iter().fold(T::one(), |acc, &p| acc * p);
-        let log_det_s = if prod.is_normal() {
-            prod.ln()
-        } else {
-            self.pivot[..ma]
-                .iter()
-                .fold(T::zero(), |acc, &p| acc + p.ln())
-        };
-        (nis, log_det_s)
-    }
-}
-
-/// `Kᵀ = L⁻ᵀ D⁻¹ L⁻¹ Uᵀ` into `k[..ma]` from `u[..ma]`, by forward and
-/// back substitution over whole Z-vectors (`S = L D Lᵀ`).
-#[inline(always)]
-fn gain<K: Arithmetic, T: Scalar, const Z: usize, const MM: usize>(
-    ma: usize,
-    l: &ArrayMatrix<T, MM, MM>,
-    ld: &ArrayMatrix<T, MM, MM>,
-    inv_pivot: &[T; MM],
-    k: &mut [[T; Z]],
-    u: &[[T; Z]],
-) {
-    for a in 0..ma {
-        let mut zv = u[a];
-        for b in 0..a {
-            let c = -ld[b][a];
-            for (x, &kv) in zv.iter_mut().zip(&k[b]) {
-                *x = K::madd(kv, c, *x);
-            }
-        }
-        let r = inv_pivot[a];
-        for x in zv.iter_mut() {
-            *x *= r;
-        }
-        k[a] = zv;
-    }
-    for a in (0..ma).rev() {
-        let mut zv = k[a];
-        for b in (a + 1)..ma {
-            let c = -l[a][b];
-            for (x, &kv) in zv.iter_mut().zip(&k[b]) {
-                *x = K::madd(kv, c, *x);
-            }
-        }
-        k[a] = zv;
     }
 }
 
@@ -1220,36 +1143,26 @@ fn unwrap_report<T: Scalar>(r: Option<StepReport<T>>) -> StepReport<T> {
     })
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
-fn run_avx512<T, M, const N: usize, const P: usize, const Z: usize, const MM: usize>(
-    f: &mut SmallStaticJointEkf<T, M, N, P, Z, MM>,
-    op: Op,
-    u: &[T],
-    dt: T,
-    y: &[T],
-    mask: Option<&[bool]>,
-) -> Result<Option<StepReport<T>>>
-where
+/// One call of the filter, compiled per SIMD level.
+struct StaticJointTask<
+    'a,
     T: Scalar,
-    M: ProcessJacobian<T>
-        + ProcessParamJacobian<T>
-        + MeasurementJacobian<T>
-        + MeasurementParamJacobian<T>,
-{
-    f.run::<Fused512>(op, u, dt, y, mask)
+    M,
+    const N: usize,
+    const P: usize,
+    const Z: usize,
+    const MM: usize,
+    const OP: u8,
+> {
+    filter: &'a mut SmallStaticJointEkf<T, M, N, P, Z, MM>,
+    u: &'a [T],
+    dt: T,
+    y: &'a [T],
+    mask: Option<&'a [bool]>,
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn run_avx2<T, M, const N: usize, const P: usize, const Z: usize, const MM: usize>(
-    f: &mut SmallStaticJointEkf<T, M, N, P, Z, MM>,
-    op: Op,
-    u: &[T],
-    dt: T,
-    y: &[T],
-    mask: Option<&[bool]>,
-) -> Result<Option<StepReport<T>>>
+impl<T, M, const N: usize, const P: usize, const Z: usize, const MM: usize, const OP: u8> SimdTask
+    for StaticJointTask<'_, T, M, N, P, Z, MM, OP>
 where
     T: Scalar,
     M: ProcessJacobian<T>
@@ -1257,7 +1170,11 @@ where
         + MeasurementJacobian<T>
         + MeasurementParamJacobian<T>,
 {
-    f.run::<Fused256>(op, u, dt, y, mask)
+    type Output = Result<Option<StepReport<T>>>;
+    #[inline(always)]
+    fn run<K: Arithmetic>(self) -> Self::Output {
+        self.filter.run::<K, OP>(self.u, self.dt, self.y, self.mask)
+    }
 }
 
 impl<T: Scalar, M, const N: usize, const P: usize, const Z: usize, const MM: usize>

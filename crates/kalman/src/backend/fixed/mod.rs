@@ -10,6 +10,7 @@ pub(crate) mod adaptive;
 pub(crate) mod arrays;
 mod dual;
 pub(crate) mod kernels;
+pub(crate) mod ldl;
 pub(crate) mod matrix;
 pub(crate) mod symmetrize;
 pub(crate) mod update;

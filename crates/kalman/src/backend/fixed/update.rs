@@ -27,6 +27,7 @@
 //! the dense evaluation.
 
 use super::kernels::{Init, axpy_columns, axpy_upper, upper_fits};
+use super::ldl::Ldl;
 use super::matrix::ArrayMatrix;
 use crate::backend::simd::Arithmetic;
 use crate::covariance::CovarianceUpdate;
@@ -49,13 +50,8 @@ pub struct SmallUpdate<T, const N: usize, const MM: usize> {
     u: ArrayMatrix<T, N, MM>,
     /// Innovation covariance of the used components.
     pub s: ArrayMatrix<T, MM, MM>,
-    /// Unit lower factor of S (strictly lower part), `S = L D Lᵀ`.
-    l: ArrayMatrix<T, MM, MM>,
-    /// `L D` (strictly lower part).
-    ld: ArrayMatrix<T, MM, MM>,
-    /// The pivots `D` and their inverses.
-    pivot: [T; MM],
-    inv_pivot: [T; MM],
+    /// `S = L D Lᵀ`.
+    ldl: Ldl<T, MM>,
     /// Gain columns `K[:, a]` (first `used`).
     pub k: ArrayMatrix<T, N, MM>,
     w: ArrayMatrix<T, N, MM>,
@@ -73,10 +69,7 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
             ht: ArrayMatrix([[T::zero(); N]; MM]),
             u: ArrayMatrix([[T::zero(); N]; MM]),
             s: ArrayMatrix([[T::zero(); MM]; MM]),
-            l: ArrayMatrix([[T::zero(); MM]; MM]),
-            ld: ArrayMatrix([[T::zero(); MM]; MM]),
-            pivot: [T::zero(); MM],
-            inv_pivot: [T::zero(); MM],
+            ldl: Ldl::new(),
             k: ArrayMatrix([[T::zero(); N]; MM]),
             w: ArrayMatrix([[T::zero(); N]; MM]),
             stats: true,
@@ -242,39 +235,11 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
         Ok(())
     }
 
-    /// Phase 2: `S = L D Lᵀ` with unit lower `L` (the square-root-free
-    /// Cholesky factorisation: a square root per pivot would lie on the
-    /// dependent chain). Its pivots `d_j` are the squares of the LLᵀ
-    /// factor's, so a pivot that is not positive (or NaN, or infinite)
-    /// fails as in faer's LLᵀ, naming `what` and `step`.
+    /// Phase 2: `S = L D Lᵀ` ([`Ldl::factor`]), naming `what` and `step`
+    /// if S is not positive definite.
     #[inline(always)]
     pub fn factor(&mut self, ma: usize, what: &'static str, step: u64) -> Result<()> {
-        #[allow(clippy::neg_cmp_op_on_partial_ord)]
-        for j in 0..ma {
-            let mut dj = self.s[j][j];
-            for k in 0..j {
-                dj -= self.l[k][j] * self.ld[k][j];
-            }
-            if !(dj > T::zero()) || !dj.is_finite() {
-                return Err(KalmanError::NotPositiveDefinite {
-                    what,
-                    step,
-                    component: self.active[j],
-                });
-            }
-            let inv = T::one() / dj;
-            self.pivot[j] = dj;
-            self.inv_pivot[j] = inv;
-            for i in (j + 1)..ma {
-                let mut v = self.s[j][i];
-                for k in 0..j {
-                    v -= self.l[k][i] * self.ld[k][j];
-                }
-                self.ld[j][i] = v;
-                self.l[j][i] = v * inv;
-            }
-        }
-        Ok(())
+        self.ldl.factor(&self.s, ma, &self.active, what, step)
     }
 
     /// Phase 3: the gain `K`, its rows of `frozen` components zeroed (the
@@ -288,34 +253,7 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
         form: CovarianceUpdate,
         frozen: Option<&[bool; N]>,
     ) -> CovarianceUpdate {
-        // Kᵀ = S⁻¹ Uᵀ = L⁻ᵀ D⁻¹ L⁻¹ Uᵀ by forward substitution with L D
-        // (row a: D⁻¹ applied as it is formed) and back substitution with
-        // the unit Lᵀ, row by row of Kᵀ (each an N-vector, so the work
-        // vectorises over the states).
-        for a in 0..ma {
-            let mut z = self.u[a];
-            for b in 0..a {
-                let c = -self.ld[b][a];
-                for (x, &kv) in z.iter_mut().zip(&self.k[b]) {
-                    *x = K::madd(kv, c, *x);
-                }
-            }
-            let r = self.inv_pivot[a];
-            for x in z.iter_mut() {
-                *x *= r;
-            }
-            self.k[a] = z;
-        }
-        for a in (0..ma).rev() {
-            let mut z = self.k[a];
-            for b in (a + 1)..ma {
-                let c = -self.l[a][b];
-                for (x, &kv) in z.iter_mut().zip(&self.k[b]) {
-                    *x = K::madd(kv, c, *x);
-                }
-            }
-            self.k[a] = z;
-        }
+        self.ldl.solve::<K, N>(ma, &self.u[..], &mut self.k[..]);
         match frozen.filter(|f| f.iter().any(|&b| b)) {
             Some(frozen) => {
                 for (j, _) in frozen.iter().enumerate().filter(|(_, b)| **b) {
@@ -357,15 +295,32 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
             }
         }
         let (nis, log_det_s) = if self.stats {
-            self.nis_and_log_det(ma)
+            self.ldl.nis_and_log_det(ma, &self.d)
         } else {
             (T::zero(), T::zero())
         };
 
-        // P⁺ = P⁻ − K Uᵀ: the standard form (paper Eq. 25), and the
-        // first part of the Joseph form. Both forms are symmetric, so
-        // where the size splits into vector chunks only the upper
-        // triangle is formed and then mirrored (`kernels::axpy_upper`).
+        self.posterior_covariance::<K>(ma, p_prior, form, p_post);
+        UpdateStats {
+            dof: ma,
+            nis,
+            log_det_s,
+        }
+    }
+
+    /// `P⁺ = P⁻ − K Uᵀ`: the standard form (paper Eq. 25), and the first
+    /// part of the Joseph form, whose second is `P⁺ −= (U − K S) Kᵀ`
+    /// (module docs). Both forms are symmetric, so where the size splits
+    /// into vector chunks only the upper triangle is formed and then
+    /// mirrored (`kernels::axpy_upper`).
+    #[inline(always)]
+    fn posterior_covariance<K: Arithmetic>(
+        &mut self,
+        ma: usize,
+        p_prior: &ArrayMatrix<T, N, N>,
+        form: CovarianceUpdate,
+        p_post: &mut ArrayMatrix<T, N, N>,
+    ) {
         let one = T::one();
         let upper = upper_fits::<K, N>();
         if upper {
@@ -420,38 +375,6 @@ impl<T: Scalar, const N: usize, const MM: usize> SmallUpdate<T, N, MM> {
         } else {
             K::symmetrize(p_post);
         }
-        UpdateStats {
-            dof: ma,
-            nis,
-            log_det_s,
-        }
-    }
-
-    /// NIS = `dᵀ S⁻¹ d = Σ z_i² / d_i` with `z = L⁻¹ d`, and
-    /// ln det S = ln Π d_i, from the factor of S.
-    #[inline(always)]
-    fn nis_and_log_det(&self, ma: usize) -> (T, T) {
-        let mut z = [T::zero(); MM];
-        let mut nis = T::zero();
-        for i in 0..ma {
-            let mut acc = self.d[i];
-            for k in 0..i {
-                acc -= self.l[k][i] * z[k];
-            }
-            z[i] = acc;
-            nis += acc * acc * self.inv_pivot[i];
-        }
-        // One logarithm instead of m, unless the product leaves the
-        // normal range (then the sum of logarithms).
-        let prod = self.pivot[..ma].iter().fold(T::one(), |acc, &p| acc * p);
-        let log_det_s = if prod.is_normal() {
-            prod.ln()
-        } else {
-            self.pivot[..ma]
-                .iter()
-                .fold(T::zero(), |acc, &p| acc + p.ln())
-        };
-        (nis, log_det_s)
     }
 
     /// Scatters the used block of S into a full `MM × MM` matrix, NaN
