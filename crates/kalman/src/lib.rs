@@ -54,6 +54,7 @@ pub mod linear_model;
 pub mod model;
 pub mod numeric;
 pub mod scalar;
+pub mod sigma;
 pub mod small;
 mod update;
 pub mod white_noise;
@@ -88,6 +89,10 @@ pub use model::{
 };
 pub use numeric::{FdScratch, NumericJacobians};
 pub use scalar::Scalar;
+pub use sigma::{
+    DualUkf, DualUnscentedKalmanFilter, JointUkf, JointUnscentedKalmanFilter, SigmaPoints,
+    SmallUkf, Ukf, UnscentedKalmanFilter,
+};
 
 /// A diagonal matrix from its diagonal, a convenience for configurations.
 ///
