@@ -133,6 +133,61 @@ fn main() {
         }),
     );
 
+    // The sigma-point filters (paths written out so the imports above stay
+    // as they are): the UKF on both backends with NaN gaps and the NIS
+    // window, predict and update called apart, and the joint and dual UKF
+    // on the mass–spring–damper.
+    let sp = |n| kalman::SigmaPoints::new(n, 1.0, 2.0, 0.0).unwrap();
+    let config = EkfConfig::new(
+        vec![0.0; 4],
+        diag(&[1.0; 4]),
+        cv.process_noise(0.01, 0.1),
+        diag(&[0.01, 0.01]),
+    )
+    .with_nis_window(window);
+    let mut ukf = kalman::Ukf::new(cv, config.clone(), sp(4)).unwrap();
+    let mut small_ukf = kalman::SmallUkf::<f64, _, 4, 2>::new(cv, config, sp(4)).unwrap();
+    check(
+        "ukf",
+        count(|| {
+            for k in 0..ys.len() {
+                ukf.step(&[], 0.01, &y_cv(k)).unwrap();
+                ukf.predict(&[], 0.01).unwrap();
+                ukf.update_masked(&y_cv(k), Some(&[true, false])).unwrap();
+            }
+        }),
+    );
+    check(
+        "small ukf",
+        count(|| {
+            for k in 0..ys.len() {
+                small_ukf.step(&[], 0.01, &y_cv(k)).unwrap();
+            }
+        }),
+    );
+    let config = common::msd_joint_config(&p).with_nis_window(window);
+    let mut joint_ukf = kalman::JointUkf::new(common::msd_model(), config, sp(4)).unwrap();
+    check(
+        "joint ukf",
+        count(|| {
+            for (k, y) in ys.iter().enumerate() {
+                joint_ukf
+                    .step(&common::msd_force(k, p.dt), p.dt, y)
+                    .unwrap();
+            }
+        }),
+    );
+    let config = common::msd_dual_config(&p).with_nis_window(window);
+    let mut dual_ukf = kalman::DualUkf::new(common::msd_model(), config, sp(2), sp(2)).unwrap();
+    check(
+        "dual ukf",
+        count(|| {
+            for (k, y) in ys.iter().enumerate() {
+                dual_ukf.step(&common::msd_force(k, p.dt), p.dt, y).unwrap();
+            }
+        }),
+    );
+
     if !failures.is_empty() {
         eprintln!("allocations in filter steps:\n{}", failures.join("\n"));
         std::process::exit(1);
