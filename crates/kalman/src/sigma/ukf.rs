@@ -219,6 +219,13 @@ impl<T: Scalar, M, B: Backend<T>> UnscentedKalmanFilter<T, M, B> {
         &self.theta
     }
 
+    /// Sets the model parameters θ (length p, finite; on error nothing
+    /// changes): for known quantities that change between steps, such as
+    /// an observer's position in a bearing model.
+    pub fn set_theta(&mut self, theta: &[T]) -> Result<()> {
+        crate::checkpoint::write_vec("theta", &mut self.theta, theta)
+    }
+
     /// The process noise `Q`.
     pub fn process_noise(&self) -> MatRef<'_, T> {
         self.core.process_noise()
