@@ -169,7 +169,7 @@ impl<T: Scalar, B: Backend<T>> UkfCore<T, B> {
 
     /// The time update into the workspace: draw the points of `(x, P)`,
     /// propagate each through `f`, `x⁻ = Σ Wᵐ χ`, `P⁻ = Σ Wᶜ (χ − x⁻)(χ − x⁻)ᵀ + Q`
-    /// (Wan & van der Merwe 2000, Eqs. 17–19; FilterPy's `predict`).
+    /// (Wan & van der Merwe 2000, the time update of their UKF algorithm; FilterPy's `predict`).
     pub(crate) fn predict_ws<M: Process<T> + ?Sized>(
         &mut self,
         model: &M,
@@ -210,6 +210,9 @@ impl<T: Scalar, B: Backend<T>> UkfCore<T, B> {
         }
         linalg::symmetrize(p);
         ws.x_prior.as_mut().copy_from_slice(&ws.chi_mean);
+        // Only the estimate is projected: P⁻ here and P_xz in the update are
+        // formed about the points' own mean (`chi_mean`), so that the
+        // deviations χ − x̄ sum to zero with the weights.
         if let Some(b) = &self.bounds {
             b.clamp(ws.x_prior.as_mut());
         }
@@ -298,7 +301,7 @@ impl<T: Scalar, B: Backend<T>> UkfCore<T, B> {
     }
 
     /// The measurement update of the workspace's prior into its posterior
-    /// (Wan & van der Merwe 2000, Eqs. 20–25; FilterPy's `update`), on the
+    /// (Wan & van der Merwe 2000, the measurement update; FilterPy's `update`), on the
     /// used components only:
     /// `S = Σ Wᶜ (Z − ẑ)(Z − ẑ)ᵀ + R`, `P_xz = Σ Wᶜ (χ − x̄)(Z − ẑ)ᵀ`,
     /// `Kᵀ = S⁻¹ P_xzᵀ` by Cholesky solve, `x⁺ = x⁻ + K (y − ẑ)`,

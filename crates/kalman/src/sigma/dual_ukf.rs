@@ -1,5 +1,5 @@
 //! The dual UKF (Wan & van der Merwe 2000, "The unscented Kalman filter for
-//! nonlinear estimation", Sect. 4; Wan, van der Merwe & Nelson 2000, "Dual
+//! nonlinear estimation", the dual estimation section; Wan, van der Merwe & Nelson 2000, "Dual
 //! estimation and the unscented transformation"): a state UKF and a
 //! parameter UKF run in turn on the same measurement.
 

@@ -9,7 +9,7 @@ use crate::{KalmanError, Result, Scalar};
 
 /// The `2n + 1` scaled sigma points of an `n`-dimensional Gaussian and their
 /// weights (Wan & van der Merwe 2000, "The unscented Kalman filter for
-/// nonlinear estimation", Eqs. 15):
+/// nonlinear estimation", the scaled sigma points):
 ///
 /// ```text
 /// λ    = α² (n + κ) − n
