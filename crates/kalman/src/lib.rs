@@ -55,6 +55,7 @@ pub mod linear_process;
 pub mod model;
 pub mod numeric;
 pub mod scalar;
+pub mod sigma;
 pub mod small;
 mod update;
 pub mod white_noise;
@@ -90,6 +91,10 @@ pub use model::{
 };
 pub use numeric::{FdScratch, NumericJacobians};
 pub use scalar::Scalar;
+pub use sigma::{
+    DualUkf, DualUnscentedKalmanFilter, JointUkf, JointUnscentedKalmanFilter, SigmaPoints,
+    SmallUkf, Ukf, UnscentedKalmanFilter,
+};
 
 /// A diagonal matrix from its diagonal, a convenience for configurations.
 ///
