@@ -71,6 +71,30 @@ fn random_state(rng: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
         .collect()
 }
 
+/// A step a few ulps off the tabulated one (a period computed as
+/// `1 / rate` or from time stamps) takes the table, and gives the general
+/// evaluation's values at that step; a step 0.1 % off does not take it.
+#[test]
+fn a_step_a_few_ulps_off_takes_the_table() {
+    let h = 1.0 / 1000.0;
+    let near = h * (1.0 + 4.0 * f64::EPSILON);
+    assert_ne!(near, h);
+    let fast = FastConicityModel::<16>::new(&model(AlignmentModel::Input), Discretisation::Rk4)
+        .unwrap()
+        .with_step(h)
+        .unwrap();
+    assert!(fast.is_tabulated_for(h) && fast.is_tabulated_for(near));
+    assert!(!fast.is_tabulated_for(h * 1.001));
+    let generic = DiscreteModel::new(model(AlignmentModel::Input), Discretisation::Rk4);
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let x = random_state(&mut rng, 16);
+    let (th, u) = ([0.2, 0.3], [1e-3, -2e-3]);
+    let (mut a, mut b) = (vec![0.0; 16], vec![0.0; 16]);
+    fast.predict(&x, &th, &u, near, &mut a).unwrap();
+    generic.predict(&x, &th, &u, near, &mut b).unwrap();
+    assert_close("f(x) a few ulps off the tabulated step", &a, &b);
+}
+
 fn compare_models<const N: usize>(alignment: AlignmentModel) {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     for (how, tabulated) in [

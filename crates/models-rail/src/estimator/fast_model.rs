@@ -61,6 +61,10 @@ const YW: [usize; 2] = [State::YW1 as usize, State::YW2 as usize];
 /// 70 of 256, 80 of 324 with the record-error states).
 const MAX_NONZEROS: usize = 160;
 
+/// The relative difference between a call's step and the tabulated one
+/// below which the table is used ([`FastConicityModel::with_step`]).
+pub const STEP_TOLERANCE: f64 = 1e-9;
+
 /// The discretised [`ConicityModel`] with `N` states (16, or 18 with the
 /// record-error states), exploiting the structure of A (module docs).
 ///
@@ -288,8 +292,13 @@ impl<const N: usize> FastConicityModel<N> {
     /// and both Jacobians from a matrix polynomial in λ computed here
     /// (`z' = T(λ) [x; u]`, see the `step_table` notes in the module docs)
     /// instead of the RK4 stages and the Horner products — the same values
-    /// to rounding, several times faster. Calls with another step take the
-    /// general evaluation. A model whose map has no short polynomial form
+    /// to rounding, several times faster. A call whose step is within
+    /// [`STEP_TOLERANCE`] (relative) of `h_s` uses the table, so a period
+    /// computed another way (`1 / rate`, a difference of time stamps) that
+    /// lands a few ulps off still takes the fast path; the table's map then
+    /// differs from the exact one at that step by less than that relative
+    /// amount, far below the model's own error. Calls with another step
+    /// take the general evaluation ([`Self::is_tabulated_for`] tells). A model whose map has no short polynomial form
     /// keeps the general evaluation ([`Self::is_tabulated`] tells).
     ///
     /// # Errors
@@ -341,10 +350,30 @@ impl<const N: usize> FastConicityModel<N> {
         self.table.is_some()
     }
 
+    /// Whether a call with the step `h_s` (s) uses the table: there is one,
+    /// for a step within [`STEP_TOLERANCE`] of `h_s`.
+    ///
+    /// ```
+    /// use models_rail::estimator::fast_model::FastConicityModel;
+    /// use models_rail::estimator::{AlignmentModel, ConicityModel, Discretisation};
+    /// use models_rail::vehicle::VehicleParams;
+    /// let p = VehicleParams::design_default()?;
+    /// let model = ConicityModel::new(&p, 250.0 / 3.6, AlignmentModel::Input)?;
+    /// let fast = FastConicityModel::<16>::new(&model, Discretisation::Rk4)?.with_step(1.0 / 1000.0)?;
+    /// assert!(fast.is_tabulated_for(0.001));
+    /// assert!(!fast.is_tabulated_for(0.002));
+    /// # Ok::<(), models_rail::RailError>(())
+    /// ```
+    pub fn is_tabulated_for(&self, h_s: f64) -> bool {
+        self.table_for(h_s).is_some()
+    }
+
     /// The table, when there is one for the step `h`.
     #[inline(always)]
     fn table_for(&self, h: f64) -> Option<&StepTable<N>> {
-        self.table.as_ref().filter(|t| t.h == h)
+        self.table
+            .as_ref()
+            .filter(|t| (t.h - h).abs() <= STEP_TOLERANCE * t.h)
     }
 
     /// The discretisation.
