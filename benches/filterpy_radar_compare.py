@@ -36,26 +36,11 @@ import subprocess
 import sys
 import tempfile
 
+from filterpy_venv import ensure_venv, in_venv
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-VENV = os.path.join(ROOT, "benches", ".venv-filterpy")
-PACKAGES = ["filterpy==1.4.5", "numpy"]
 STEPS = 400  # the book's int(20/dt)
 TOLERANCE = 1e-9
-
-
-def in_venv():
-    return os.path.realpath(sys.prefix) == os.path.realpath(VENV)
-
-
-def ensure_venv():
-    """Creates the virtual environment (once) and re-executes inside it."""
-    python = os.path.join(VENV, "bin", "python")
-    if not os.path.exists(python):
-        print(f"creating {VENV} with {', '.join(PACKAGES)}", flush=True)
-        subprocess.run([sys.executable, "-m", "venv", VENV], check=True)
-        subprocess.run([python, "-m", "pip", "install", "--quiet", "--upgrade", "pip"], check=True)
-        subprocess.run([python, "-m", "pip", "install", "--quiet", *PACKAGES], check=True)
-    os.execv(python, [python, os.path.abspath(__file__), *sys.argv[1:]])
 
 
 def simulate(np, seed, dt):
@@ -163,5 +148,5 @@ def main():
 
 if __name__ == "__main__":
     if not in_venv():
-        ensure_venv()
+        ensure_venv(__file__)
     main()
