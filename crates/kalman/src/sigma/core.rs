@@ -519,9 +519,12 @@ fn finish_update<T: Scalar>(
         for i in 0..n {
             let mut acc = T::zero();
             for b in 0..ma {
-                acc += ks[(i, b)] * kt[(b, j)];
                 if any_frozen {
-                    acc -= kt[(b, i)] * pxz[(j, b)] + pxz[(i, b)] * kt[(b, j)];
+                    // P⁺ = P⁻ − (K P_xzᵀ + P_xz Kᵀ − K S Kᵀ).
+                    acc += kt[(b, i)] * pxz[(j, b)] + pxz[(i, b)] * kt[(b, j)]
+                        - ks[(i, b)] * kt[(b, j)];
+                } else {
+                    acc += ks[(i, b)] * kt[(b, j)];
                 }
             }
             p_post[(i, j)] -= acc;
