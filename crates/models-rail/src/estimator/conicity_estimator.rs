@@ -210,6 +210,15 @@ impl LinearEstimator {
                 c.nis_window = window;
                 super::filter_factory::joint_filter(model, process, c, dt)?
             }
+            FilterKind::UkfJoint => {
+                // The joint EKF's configuration; `validate` has refused
+                // adaptive_q, so `adaptation` is Fixed here.
+                let mut c = JointEkfConfig::new(x0, p_x0, q_x, r, theta0, p_theta0, q_theta)
+                    .with_bounds(bounds)
+                    .with_noise_adaptation(adaptation);
+                c.nis_window = window;
+                super::filter_factory::joint_ukf(model, process, c, dt)?
+            }
         };
         Ok(Self {
             config: config.clone(),

@@ -17,10 +17,21 @@ pub enum FilterKind {
     /// The joint (augmented-state) EKF.
     #[serde(rename = "jekf")]
     Jekf,
+    /// The joint (augmented-state) unscented Kalman filter
+    /// ([`kalman::JointUkf`]): the joint EKF's model, priors and noises,
+    /// with the scaled sigma points α = 1, β = 2, κ = 0 on `z = [x; θ]`
+    /// (`docs/estimator.md`, "The joint UKF"). It adapts no noise: with
+    /// [`EstimatorConfig::adaptive_q`] it is a configuration error, not a
+    /// filter with fixed Q. Linear contact only. Not in [`ALL`](Self::ALL):
+    /// `ALL` drives the paper study's three-filter runs and tables
+    /// (`study::paper`), which stay the paper's filters.
+    #[serde(rename = "ukf-joint")]
+    UkfJoint,
 }
 
 impl FilterKind {
-    /// All filters.
+    /// The paper's three filters (the EKFs), which the paper study runs;
+    /// [`UkfJoint`](Self::UkfJoint) is not among them.
     pub const ALL: [FilterKind; 3] = [
         FilterKind::Dekf,
         FilterKind::DekfRecurrent,
@@ -33,6 +44,7 @@ impl FilterKind {
             FilterKind::Dekf => "dekf",
             FilterKind::DekfRecurrent => "dekf-recurrent",
             FilterKind::Jekf => "jekf",
+            FilterKind::UkfJoint => "ukf-joint",
         }
     }
 }
@@ -331,7 +343,9 @@ impl EstimatorConfig {
         Ok(c)
     }
 
-    /// Checks every value.
+    /// Checks every value, and the combinations a filter cannot run:
+    /// `ukf-joint` with `adaptive_q = true` (field `estimator.adaptive_q`)
+    /// or with profile contact (field `estimator.filter`).
     ///
     /// # Errors
     /// [`RailError::InvalidParameter`] naming the field.
@@ -356,6 +370,23 @@ impl EstimatorConfig {
                 ))
             }
         };
+        if self.filter == FilterKind::UkfJoint {
+            if self.adaptive_q {
+                return Err(RailError::invalid(
+                    "estimator.adaptive_q",
+                    "`ukf-joint` does not adapt the process noise (the unscented filters \
+                     have no Eq. 34 adaptation); set adaptive_q = false or use \
+                     filter = \"jekf\"",
+                ));
+            }
+            if self.contact != ContactModel::Linear {
+                return Err(RailError::invalid(
+                    "estimator.filter",
+                    "`ukf-joint` runs with linear contact only (the profile estimator \
+                     is a joint EKF); set contact = \"linear\" or use filter = \"jekf\"",
+                ));
+            }
+        }
         if !(self.adaptive_q_alpha > 0.0 && self.adaptive_q_alpha < 1.0) {
             return Err(RailError::invalid(
                 "estimator.adaptive_q_alpha",
