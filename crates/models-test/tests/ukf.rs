@@ -179,6 +179,35 @@ fn on_a_linear_model_the_ukf_is_the_kalman_filter() {
     assert!(worst.0 < 1e-10 && worst.1 < 1e-10, "{worst:?}");
 }
 
+/// With a component frozen the gain is not optimal, and the covariance
+/// needs the form valid for any gain, `P⁻ − K Pxzᵀ − Pxz Kᵀ + K S Kᵀ`: on
+/// the linear model (Q = 0) it is the EKF's Joseph form with the same zero
+/// gain row, so the two filters agree, and the frozen velocity's variance
+/// does not shrink. (A sign error here once made P grow until its factor
+/// failed.)
+#[test]
+fn a_frozen_component_is_the_kalman_filters_consider_update() {
+    let (model, config, ys) = linear_problem(0.0);
+    let sp = SigmaPoints::new(2, 1.0, 2.0, 0.0).unwrap();
+    let mut ukf = Ukf::new(model.clone(), config.clone(), sp).unwrap();
+    let mut ekf = Ekf::new(model, config).unwrap();
+    ukf.set_frozen(&[false, true]).unwrap();
+    ekf.set_frozen(&[false, true]).unwrap();
+    let mut worst = (0.0f64, 0.0f64);
+    for y in &ys[..100] {
+        let v0 = ekf.covariance()[(1, 1)];
+        ekf.step(&[], 0.1, y).unwrap();
+        ukf.step(&[], 0.1, y).unwrap();
+        // F leaves the velocity alone and Q = 0: frozen, its variance stays.
+        assert!((ekf.covariance()[(1, 1)] - v0).abs() <= 1e-12 * v0);
+        worst.0 = worst.0.max(max_abs_diff(ekf.state(), ukf.state()));
+        worst.1 = worst
+            .1
+            .max(max_abs_diff_mat(ekf.covariance(), ukf.covariance()));
+    }
+    assert!(worst.0 < 1e-10 && worst.1 < 1e-10, "{worst:?}");
+}
+
 #[test]
 fn predict_then_update_is_step_and_reuses_the_points() {
     let (model, config, ys) = linear_problem(0.5);
