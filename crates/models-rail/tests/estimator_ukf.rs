@@ -50,7 +50,29 @@ fn joint_ukf_tangent_1in40_within_2_percent() {
     let scenario = Scenario::paper("tangent-1in40").unwrap();
     let config = ukf_config(&scenario);
     assert_eq!(config.filter.name(), "ukf-joint");
+    // The joint EKF with the same configuration on the same seeds, printed
+    // beside the UKF for docs/results.md (not asserted here: its own tests
+    // are in estimator_paper.rs).
+    let jekf = paper::for_scenario(
+        paper::tuned(FilterKind::Jekf, false),
+        &scenario,
+        RunGroup::Best,
+    );
     for seed in SEEDS {
+        let e = run(&scenario, &jekf, seed);
+        for i in 0..2 {
+            println!(
+                "seed {seed} wheelset {} jekf: final {:.4} ± {:.4} ({:.2} % off, {:.2} σ), \
+                 within 5 % from {:?} s, {:.1} µs/step",
+                i + 1,
+                e.final_estimate[i],
+                e.final_std[i],
+                100.0 * (e.final_estimate[i] - TRUTH_1IN40).abs() / TRUTH_1IN40,
+                e.final_normalised_error[i],
+                e.convergence_time_s[i],
+                1e-3 * e.ns_per_step
+            );
+        }
         let m = run(&scenario, &config, seed);
         assert!(m.failure.is_none(), "seed {seed}: {:?}", m.failure);
         for i in 0..2 {
